@@ -50,28 +50,44 @@ def timed(fn) -> tuple[float, float]:
 
 
 def kernel_rates(trials, quick: bool) -> list[dict]:
-    """(a) steps/s: scalar path and lane kernel on one core, lane kernel on all cores."""
+    """(a) steps/s: scalar kernel and lane kernel on one core, lane kernel on all cores.
+
+    Each rate is the difference of two grid sizes, so the once-per-grid trial preparation (cast,
+    normalise, reference into the filter frame) drops out; it has a row of its own.
+    """
     n_samples = sum(t.n_samples for t in trials)
     rows = []
     for name, variant in KERNELS:
         kernel = madgwick_grid if name == "madgwick" else mahony_grid
-        res, busy = {}, 1.0
-        for mode, isa, threads, n_settings in (("scalar, 1 core", "scalar", 1, 2 if quick else 4),
-                                               ("lanes, 1 core", "auto", 1, 64),
-                                               ("lanes, all cores", "auto", None, 128)):
-            s = settings_for(name, n_settings)
-            wall, cpu = timed(lambda: kernel(trials, variant, s, isa=isa, threads=threads))
-            steps = n_samples * n_settings
-            res[mode] = steps / (cpu if threads == 1 else wall)
-            busy = cpu / wall
+
+        def run(isa, threads, n, repeat=1):
+            """Best of `repeat` (time, CPUs busy): the small runs are short enough for noise to matter."""
+            runs = [timed(lambda: kernel(trials, variant, settings_for(name, n), isa=isa, threads=threads))
+                    for _ in range(repeat)]
+            return min((cpu if threads == 1 else wall, cpu / wall) for wall, cpu in runs)
+
+        res, prep, busy = {}, 0.0, 1.0
+        for mode, isa, threads, (lo, hi) in (("scalar, 1 core", "scalar", 1, (4, 12 if quick else 32)),
+                                             ("lanes, 1 core", "auto", 1, (64, 256)),
+                                             ("lanes, all cores", "auto", None, (128, 512))):
+            (t_lo, _), (t_hi, busy) = run(isa, threads, lo, repeat=3), run(isa, threads, hi)
+            per_setting = (t_hi - t_lo) / (hi - lo)
+            res[mode] = n_samples / per_setting
+            if isa == "scalar":
+                prep = t_lo - lo * per_setting
+                one = n_samples / (run(isa, 1, 1, repeat=3)[0] - prep)
         for mode, rate in res.items():
             ratio = ""
-            if mode == "lanes, 1 core":
+            if mode == "scalar, 1 core":
+                ratio = f"4 settings interleaved; one setting alone {one / 1e6:.1f} (serial latency)"
+            elif mode == "lanes, 1 core":
                 ratio = f"{rate / res['scalar, 1 core']:.1f}× scalar"
             elif mode == "lanes, all cores":
                 ratio = f"{rate / res['lanes, 1 core']:.2f}× one core, {busy:.1f} CPUs busy"
             rows.append({"item": "(a) filter steps/s", "what": f"{name} {variant}", "mode": mode,
                          "value": rate / 1e6, "unit": "M steps/s", "ratio": ratio})
+        rows.append({"item": "(a) trial preparation", "what": f"{name} {variant}", "mode": "scalar, 1 core, once per grid",
+                     "value": prep / n_samples * 1e9, "unit": "ns/sample", "ratio": ""})
     return rows
 
 

@@ -7,7 +7,8 @@
 //!   [`crate::metrics`] accumulated per sample. New filters get grid search through it.
 //! * the lane kernels ([`madgwick_grid`], [`mahony_grid`]) run settings side by side in SIMD
 //!   lanes (16 × f32 per AVX-512 register, 8 on AVX2, 8 in the portable array type; half as many
-//!   f64), up to four registers per task (see `dispatch!`).
+//!   f64), up to four registers per task (see `dispatch!`). `Isa::Scalar` runs the same code on
+//!   [`simd::Reg`]: scalar instructions, one setting per register, four settings interleaved.
 //!   The step is the scalar reference step instantiated on the vector types of [`crate::simd`],
 //!   so each lane's trajectory is bit-identical to the scalar one. The per-sample branch (which
 //!   x-io update applies) is the same for all lanes because they share the data. The metric
@@ -24,7 +25,7 @@ use crate::filters::madgwick::{self, MagRef, Obs};
 use crate::filters::mahony::{self, MahonyParams, MahonyState};
 use crate::filters::{check_gain, check_len, check_rate, enu_to_nwu, initial_orientation, Filter, Imu, NWU_TO_ENU};
 use crate::lanes::Scalar;
-use crate::simd::{self, Lane, Pair, Simd, V};
+use crate::simd::{self, Lane, Pair, Reg, Simd, V};
 use crate::metrics::{error_angles, reference_valid, RmseAccumulator};
 use crate::quat::{conj, mul, Quat};
 
@@ -63,7 +64,8 @@ pub enum Isa {
     Avx2,
     /// Baseline x86-64 (SSE2) or any other architecture.
     Portable,
-    /// One lane: the scalar kernel (same prepared data and metric as the lane kernels).
+    /// The scalar kernel: one setting per scalar register, up to four settings interleaved
+    /// (same prepared data and metric as the lane kernels).
     Scalar,
 }
 
@@ -80,6 +82,16 @@ impl Isa {
             }
         }
         Isa::Portable
+    }
+
+    /// The instruction encoding the scalar kernel is compiled for: VEX (AVX2) where present, as
+    /// three-operand forms save register copies. Not AVX-512: `Reg`'s barrier pins values to
+    /// xmm0–15, so the extra registers only add copies (measured 15 vs 22 M steps/s).
+    fn scalar_encoding() -> Isa {
+        match Isa::detect() {
+            Isa::Portable => Isa::Portable,
+            _ => Isa::Avx2,
+        }
     }
 
     fn resolve(self) -> Result<Isa, CoreError> {
@@ -279,6 +291,7 @@ macro_rules! isa_entry {
 isa_entry!(run_avx512, "avx512f,avx2,fma");
 isa_entry!(run_avx2, "avx2,fma");
 
+/// `isa` is the instruction set the loop is compiled for (the lane type `X` is chosen by the caller).
 fn run_grid<X: Lane, K: LaneFilter<X>>(k: &K, trials: &[TrialData<'_>], n_settings: usize, isa: Isa) -> Vec<[f64; 3]> {
     let prepared: Vec<Prepared<X::S>> = trials.par_iter().map(Prepared::new).collect();
     let n_t = trials.len();
@@ -350,6 +363,8 @@ fn check_trials(trials: &[TrialData<'_>]) -> Result<(), CoreError> {
 /// the settings fill (a half-empty group costs what a full one does). One step is a long serial
 /// chain of sqrt and division, so independent registers stepped together overlap their
 /// latencies: on AVX-512 f32 four registers (64 lanes) beat two by ~1.4×; eight spill and lose.
+/// The scalar kernel gains the same way: four interleaved settings run at ~1.7× one (22 vs 13 M
+/// Madgwick steps/s); eight gain nothing more.
 macro_rules! dispatch {
     ($kernel:expr, $trials:expr, $n:expr, $isa:expr, $prec:expr) => {{
         let (k, t, n, isa) = (&$kernel, $trials, $n, $isa);
@@ -372,8 +387,12 @@ macro_rules! dispatch {
             (Isa::Avx2, Precision::F64) if n <= 4 => run_grid::<simd::F64x4, _>(k, t, n, isa),
             #[cfg(target_arch = "x86_64")]
             (Isa::Avx2, Precision::F64) => run_grid::<Pair<simd::F64x4>, _>(k, t, n, isa),
-            (Isa::Scalar, Precision::F32) => run_grid::<V<f32, 1>, _>(k, t, n, Isa::Scalar),
-            (Isa::Scalar, Precision::F64) => run_grid::<V<f64, 1>, _>(k, t, n, Isa::Scalar),
+            (Isa::Scalar, Precision::F32) if n <= 1 => run_grid::<Reg<f32>, _>(k, t, n, Isa::scalar_encoding()),
+            (Isa::Scalar, Precision::F32) if n <= 2 => run_grid::<Pair<Reg<f32>>, _>(k, t, n, Isa::scalar_encoding()),
+            (Isa::Scalar, Precision::F32) => run_grid::<Pair<Pair<Reg<f32>>>, _>(k, t, n, Isa::scalar_encoding()),
+            (Isa::Scalar, Precision::F64) if n <= 1 => run_grid::<Reg<f64>, _>(k, t, n, Isa::scalar_encoding()),
+            (Isa::Scalar, Precision::F64) if n <= 2 => run_grid::<Pair<Reg<f64>>, _>(k, t, n, Isa::scalar_encoding()),
+            (Isa::Scalar, Precision::F64) => run_grid::<Pair<Pair<Reg<f64>>>, _>(k, t, n, Isa::scalar_encoding()),
             (_, Precision::F32) => run_grid::<V<f32, 8>, _>(k, t, n, Isa::Portable),
             (_, Precision::F64) => run_grid::<V<f64, 4>, _>(k, t, n, Isa::Portable),
         }
@@ -475,8 +494,9 @@ mod tests {
     fn lane_kernels_equal_the_generic_scalar_grid() {
         let owned = [trial(900, 0.0), trial(400, 3.0), trial(0, 0.0)];
         let trials: Vec<TrialData> = owned.iter().map(view).collect();
-        // 37 fills four registers with padding, 21 two, 5 takes the single-register kernels.
-        for n in [37, 21, 5] {
+        // 37 fills four registers with padding, 21 two, 5 takes the single-register kernels;
+        // 2 and 1 the scalar kernel's narrower interleaves.
+        for n in [37, 21, 5, 2, 1] {
             let betas: Vec<f64> = (0..n).map(|i| 0.01 * i as f64).collect();
             for (mag_ref, prec) in [(MagRef::Halved, Precision::F32), (MagRef::Fixed, Precision::F32), (MagRef::Fixed, Precision::F64)] {
                 let params: Vec<MadgwickParams> = betas.iter().map(|&beta| MadgwickParams { beta, mag_ref }).collect();
