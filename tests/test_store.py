@@ -102,6 +102,23 @@ def test_lookup_marks_absent_cells_missing(tmp_path, two):
     assert np.isnan(g.rmse_deg[0, 1]).all() and g.reasons[(0, 1)] == "not evaluated yet"
 
 
+def test_a_run_returns_what_the_store_reads_back(tmp_path, dataset):
+    # run_grid assembles its result from the chunks as they land (no second lookup): it must equal
+    # the store's own reading of the same cells, failed cells and reasons included. kernelled
+    # fails on trial 3 (retried per trial) and gives NaN for beta > 0.9; 0.1 comes twice.
+    trials = dataset.trials("2,3")
+    store = ResultsStore(tmp_path / "s.sqlite")
+    settings = [{"beta": 0.1}, {"beta": 0.95}, {"beta": 0.2}, {"beta": 0.1}]
+    ran = run_grid(trials, "kernelled", settings, store=store).grid
+    back = store.lookup("kernelled", ran.variant, ran.version, ran.settings[1:], trials)
+    np.testing.assert_array_equal(ran.rmse_deg[1:], back.rmse_deg)
+    np.testing.assert_array_equal(ran.status[1:], back.status)
+    np.testing.assert_array_equal(ran.runtime_s[1:], back.runtime_s)
+    assert {(s - 1, t): r for (s, t), r in ran.reasons.items() if s > 0} == back.reasons
+    assert ran.n_not_ok == 4 + 1 and (ran.status != MISSING).all()  # trial 3 for all, 0.95 on 2
+    np.testing.assert_array_equal(ran.rmse_deg[0], ran.rmse_deg[3])
+
+
 def test_put_block_writes_the_rows_put_writes(tmp_path):
     # The chunk fast path must store exactly what per-cell put stores (NaN/Inf as NULL, reasons, order).
     settings = [{"beta": 0.5}, {"beta": 0.25}]

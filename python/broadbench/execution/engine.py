@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import signal
 from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, ThreadPoolExecutor, wait
@@ -14,7 +15,7 @@ import numpy as np
 from broadbench.algorithms import get
 from broadbench.data.dataset import Group
 from broadbench.errors import SelectionError
-from broadbench.evaluation import MISSING, GridResult, expand_grid
+from broadbench.evaluation import MISSING, OK, GridResult, expand_grid
 from broadbench.execution.worker import Chunk, ChunkResult, TrialRef, prime, run_chunk
 from broadbench.store import ResultsStore
 
@@ -35,9 +36,9 @@ class RunResult:
 
 
 def _chunks(algo, variant: str, settings: list[dict], trials: list, missing: np.ndarray,
-            fused: bool) -> list[tuple[Chunk, list[int]]]:
-    """Missing cells as chunks, each with its trials' indices. Settings missing the same
-    trials share fused-kernel chunks; other algorithms get one chunk per cell."""
+            fused: bool) -> list[tuple[Chunk, list[int], list[int]]]:
+    """Missing cells as chunks, each with its settings' and trials' indices. Settings missing the
+    same trials share fused-kernel chunks; other algorithms get one chunk per cell."""
     module = getattr(algo.estimator, "__module__", "") or ""
     by_trials: dict[tuple[int, ...], list[int]] = {}
     for i in range(len(settings)):
@@ -54,8 +55,29 @@ def _chunks(algo, variant: str, settings: list[dict], trials: list, missing: np.
         for srows, tcols in blocks:
             chunk = Chunk(algo.name, variant, module, tuple(tuple(settings[i].items()) for i in srows),
                           tuple(TrialRef.of(trials[j]) for j in tcols))
-            out.append((chunk, tcols))
+            out.append((chunk, srows, tcols))
     return out
+
+
+def _key(chunk: Chunk) -> tuple:
+    # Landed results come back in any order, from other processes too: known by content.
+    return chunk.settings, tuple(t.name for t in chunk.trials)
+
+
+def _fill(grid: GridResult, rows: list[int], cols: list[int], result: ChunkResult) -> None:
+    """Writes a landed chunk into the run's result as a lookup of the store would read it back."""
+    shape = (len(rows), len(cols))
+    cells = np.ix_(rows, cols)
+    status = np.asarray(result.status, dtype=object).reshape(shape)
+    rmse = np.asarray(result.rmse_deg, dtype=float).reshape(*shape, 3)
+    grid.rmse_deg[cells] = np.where((status == OK)[..., None], rmse, np.nan)
+    grid.status[cells] = status
+    grid.runtime_s[cells] = np.asarray(result.runtime_s, dtype=float).reshape(shape)
+    for cell, st, reason in zip(itertools.product(rows, cols), result.status, result.reason):
+        if st == OK:
+            grid.reasons.pop(cell, None)
+        else:
+            grid.reasons[cell] = reason
 
 
 def _store(store: ResultsStore, result: ChunkResult, version: str) -> None:
@@ -118,28 +140,30 @@ def run_grid(trials: list, algorithm: str, grid, variant: str | None = None, *, 
     fused = algo.grid_kernel is not None
     chunks = _chunks(algo, variant, settings, trials, missing, fused)
 
+    # The result is what was found plus each chunk as it lands: no second lookup (~0.3 s a grid).
+    where = {_key(c): (srows, tcols) for c, srows, tcols in chunks}
     with _progress(progress, n_missing, f"{algorithm}:{variant}") as advance:
         def land(result: ChunkResult) -> None:
             _store(store, result, algo.version)
+            _fill(found, *where[_key(result.chunk)], result)
             advance(result.chunk.n_cells)
 
+        todo = [c for c, _, _ in chunks]
         if scheduler:
-            _run_dask(scheduler, [c for c, _ in chunks], land)
+            _run_dask(scheduler, todo, land)
         elif fused:
             _overlapped(chunks, trials, land)
         elif jobs == 1 or len(chunks) <= 1:
-            for chunk, tcols in chunks:
+            for chunk, _, tcols in chunks:
                 land(run_chunk(chunk, [trials[j] for j in tcols]))
         elif pool is not None:
-            _drain(pool, [c for c, _ in chunks], land)
+            _drain(pool, todo, land)
         else:
             with worker_pool(jobs, trials) as fresh:
-                _drain(fresh, [c for c, _ in chunks], land)
+                _drain(fresh, todo, land)
 
-    # Nothing computed: what was found is the result (a grid's lookup costs ~0.3 s).
-    grid_result = store.lookup(algo.name, variant, algo.version, settings, trials) if n_missing else found
-    grid_result.n_trials_total = n_trials_total or _total(trials)
-    return RunResult(grid_result, n_missing, len(settings) * len(trials) - n_missing)
+    found.n_trials_total = n_trials_total or _total(trials)
+    return RunResult(found, n_missing, len(settings) * len(trials) - n_missing)
 
 
 def _total(trials: list) -> int:
@@ -156,12 +180,12 @@ def worker_pool(jobs: int, trials: list) -> Iterator[Executor]:
         yield pool
 
 
-def _overlapped(chunks: list[tuple[Chunk, list[int]]], trials: list, land) -> None:
+def _overlapped(chunks: list[tuple[Chunk, list[int], list[int]]], trials: list, land) -> None:
     """Fused-kernel chunks in order, the next one computing on a thread (the kernels release the
     GIL) while this thread stores the last: the store writes hide behind the kernel."""
     with ThreadPoolExecutor(max_workers=1) as ahead:
         pending = None
-        for chunk, tcols in chunks:
+        for chunk, _, tcols in chunks:
             running = ahead.submit(run_chunk, chunk, [trials[j] for j in tcols])
             if pending is not None:
                 land(pending.result())

@@ -38,6 +38,7 @@ class _Runner:
     def __post_init__(self) -> None:
         self.seen: dict[str, dict[str, float]] = {}
         self.computed = 0
+        self.last: GridResult | None = None
 
     def run(self, settings: list[dict[str, float]], progress: bool = True) -> GridResult:
         options = {**self.options, "progress": self.options["progress"] and progress}
@@ -45,9 +46,13 @@ class _Runner:
         self.computed += result.computed
         for s in result.grid.settings:
             self.seen.setdefault(canonical_params(s), s)
+        self.last = result.grid
         return result.grid
 
     def everything(self) -> GridResult:
+        # A plain grid search saw exactly its one run: that result is everything.
+        if self.last is not None and [canonical_params(s) for s in self.last.settings] == list(self.seen):
+            return self.last
         return run_grid(self.trials, self.algorithm, list(self.seen.values()), self.variant, store=self.store,
                         **{**self.options, "progress": False}).grid
 
