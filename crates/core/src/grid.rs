@@ -362,7 +362,8 @@ fn check_trials(trials: &[TrialData<'_>]) -> Result<(), CoreError> {
 /// Runs `run_grid` with the lane type of `isa` and `precision`: as many registers per task as
 /// the settings fill (a half-empty group costs what a full one does). One step is a long serial
 /// chain of sqrt and division, so independent registers stepped together overlap their
-/// latencies: on AVX-512 f32 four registers (64 lanes) beat two by ~1.4×; eight spill and lose.
+/// latencies: on AVX-512 f32 four registers (64 lanes) beat two by ~1.4×; eight spill and lose;
+/// f64 four (32 lanes) beat two by ~1.15× for Mahony and tie for Madgwick.
 /// The scalar kernel gains the same way: four interleaved settings run at ~1.7× one (22 vs 13 M
 /// Madgwick steps/s); eight gain nothing more.
 macro_rules! dispatch {
@@ -378,7 +379,9 @@ macro_rules! dispatch {
             #[cfg(target_arch = "x86_64")]
             (Isa::Avx512, Precision::F64) if n <= 8 => run_grid::<simd::F64x8, _>(k, t, n, isa),
             #[cfg(target_arch = "x86_64")]
-            (Isa::Avx512, Precision::F64) => run_grid::<Pair<simd::F64x8>, _>(k, t, n, isa),
+            (Isa::Avx512, Precision::F64) if n <= 16 => run_grid::<Pair<simd::F64x8>, _>(k, t, n, isa),
+            #[cfg(target_arch = "x86_64")]
+            (Isa::Avx512, Precision::F64) => run_grid::<Pair<Pair<simd::F64x8>>, _>(k, t, n, isa),
             #[cfg(target_arch = "x86_64")]
             (Isa::Avx2, Precision::F32) if n <= 8 => run_grid::<simd::F32x8, _>(k, t, n, isa),
             #[cfg(target_arch = "x86_64")]
