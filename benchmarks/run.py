@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from broadbench import _core
+from broadbench import _core, trials_note
 from broadbench.algorithms import get
 from broadbench.algorithms.complementary import BETA_GRID, KI_GRID, KP_GRID, madgwick_grid, mahony_grid
-from broadbench.cli.output import print_table, trials_note
+from broadbench.cli.output import print_table
 from broadbench.data import Dataset
 from broadbench.evaluation import evaluate_grid, expand_grid
 from broadbench.metrics import trial_rmse
@@ -169,7 +169,12 @@ def peers(data_dir: str) -> list[dict]:
         runs["ahrs Madgwick (NumPy)"] = lambda: ahrs.filters.Madgwick(gyr=t.gyr, acc=t.acc, mag=t.mag, frequency=t.rate)
     except ImportError:
         pass
-    rates = {label: n / timed(fn)[0] for label, fn in runs.items()}
+    def best(fn) -> float:
+        """Best of three wall times (the first call also pays page faults), one for a run over 1 s."""
+        first = timed(fn)[0]
+        return first if first > 1.0 else min(first, *(timed(fn)[0] for _ in range(2)))
+
+    rates = {label: n / best(fn) for label, fn in runs.items()}
     ours = rates["broadbench madgwick xio (Rust, one run → (N,4))"]
     return [{"item": "(d) peers, one trial", "what": label, "mode": f"{t.name}, {n} samples", "value": r / 1e6,
              "unit": "M samples/s", "ratio": "" if label.startswith("broadbench") else f"madgwick {ours / r:.1f}× faster"}

@@ -14,4 +14,13 @@ except PackageNotFoundError:  # running from a source tree without installation
 N_TRIALS_TOTAL = 39
 """Number of trials in the full BROAD dataset; aggregates on fewer say "N of 39 trials"."""
 
-__all__ = ["N_TRIALS_TOTAL", "__version__"]
+
+
+def trials_note(n: int, total: int = N_TRIALS_TOTAL) -> str:
+    """The caveat every aggregate carries when the dataset is incomplete."""
+    if n >= total:
+        return f"all {total} trials"
+    return f"{n} of {total} trials — not the paper's {total}-trial numbers"
+
+
+__all__ = ["N_TRIALS_TOTAL", "__version__", "trials_note"]

@@ -7,8 +7,9 @@ from typing import Annotated, Optional
 
 import typer
 
+from broadbench import trials_note
 from broadbench.cli.options import DataOpt, JsonOpt, TrialsOpt, parse_params
-from broadbench.cli.output import print_json, print_table, trials_note
+from broadbench.cli.output import print_json, print_table
 from broadbench.cli.search_cmd import JobsOpt, SchedulerOpt, StoreOpt, format_setting, selection
 from broadbench.metrics import Metric
 from broadbench.search.compare import Comparison, compare, side

@@ -7,8 +7,9 @@ from typing import Annotated, Optional
 
 import typer
 
+from broadbench import trials_note
 from broadbench.cli.options import DataOpt, JsonOpt, TrialsOpt
-from broadbench.cli.output import console, err_console, print_json, print_table, trials_note
+from broadbench.cli.output import console, err_console, print_json, print_table
 from broadbench.data import Dataset, resolve_data_dir
 
 app = typer.Typer(help="The BROAD dataset: list, inspect, download and check.", no_args_is_help=True)

@@ -7,8 +7,9 @@ from typing import Annotated, Optional
 
 import typer
 
+from broadbench import trials_note
 from broadbench.cli.options import DataOpt, JsonOpt, ParamOpt, TrialsOpt, VariantOpt, parse_params
-from broadbench.cli.output import print_json, print_table, trials_note
+from broadbench.cli.output import print_json, print_table
 from broadbench.data import Dataset
 from broadbench.errors import SelectionError
 from broadbench.evaluation import EvalResult, evaluate_algorithm, evaluate_estimates, load_estimates

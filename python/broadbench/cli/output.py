@@ -10,18 +10,10 @@ from typing import Iterable, Sequence
 from rich.console import Console
 from rich.table import Table
 
-from broadbench import N_TRIALS_TOTAL
 
 # Piped output (CI logs, files) gets a wide fixed width so tables with long trial names stay readable.
 console = Console(width=None if sys.stdout.isatty() else 200)
 err_console = Console(stderr=True, soft_wrap=True)
-
-
-def trials_note(n: int, total: int = N_TRIALS_TOTAL) -> str:
-    """The caveat every aggregate carries when the dataset is incomplete."""
-    if n >= total:
-        return f"all {total} trials"
-    return f"{n} of {total} trials — not the paper's {total}-trial numbers"
 
 
 def fmt(value: float, digits: int = 3) -> str:

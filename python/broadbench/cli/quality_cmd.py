@@ -6,9 +6,10 @@ from typing import Annotated, Optional
 
 import typer
 
+from broadbench import trials_note
 from broadbench.cli import data_cmd
 from broadbench.cli.options import DataOpt, JsonOpt
-from broadbench.cli.output import print_json, print_table, trials_note
+from broadbench.cli.output import print_json, print_table
 from broadbench.data import Dataset
 from broadbench.quality import Limits, check_trials, dataset_stats
 

@@ -10,8 +10,9 @@ from typing import Annotated, Optional
 
 import typer
 
+from broadbench import trials_note
 from broadbench.cli.options import DataOpt, JsonOpt, ParamOpt, VariantOpt, parse_params
-from broadbench.cli.output import console, print_json, trials_note
+from broadbench.cli.output import console, print_json
 from broadbench.cli.search_cmd import BootstrapOpt, SeedOpt
 from broadbench.errors import SelectionError
 from broadbench.search.summary import N_BOOTSTRAP

@@ -7,8 +7,9 @@ from typing import Annotated, Optional
 
 import typer
 
+from broadbench import trials_note
 from broadbench.cli.options import DataOpt, JsonOpt, TrialsOpt, VariantOpt
-from broadbench.cli.output import console, err_console, print_json, print_table, trials_note
+from broadbench.cli.output import console, err_console, print_json, print_table
 from broadbench.data import Dataset
 from broadbench.metrics import METRICS, Metric
 from broadbench.search import SearchSummary, search

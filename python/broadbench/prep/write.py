@@ -18,28 +18,20 @@ from pathlib import Path
 import numpy as np
 
 from broadbench.data.dataset import FORMAT_DIRS
-from broadbench.data.trial import validate_arrays
+from broadbench.data.trial import Trial, validate_arrays
 from broadbench.errors import DataError
 
 FORMATS = tuple(FORMAT_DIRS)
 _SUFFIX = {"hdf5": ".hdf5", "mat": ".mat"}
 
 
-@dataclass(frozen=True)
-class TrialRecord:
-    """One trial's arrays in the project convention (opt_quat sensor-to-ENU, opt_pos in ENU)."""
+@dataclass(frozen=True, eq=False)
+class TrialRecord(Trial):
+    """A trial to write: a :class:`~broadbench.data.Trial` (the project convention: opt_quat
+    sensor-to-ENU, opt_pos in ENU) plus what only the files hold."""
 
-    name: str
-    rate: float
-    gyr: np.ndarray
-    acc: np.ndarray
-    mag: np.ndarray
-    opt_quat: np.ndarray
-    opt_pos: np.ndarray
-    movement: np.ndarray
-    description: str = ""
-    groups: tuple[str, ...] = ()
     info: str = ""
+    """The files' ``info`` text (defaults to the description)."""
     extra: dict = field(default_factory=dict)
     """Additional trials.json keys for this trial (e.g. the preprocessing parameters)."""
 

@@ -16,8 +16,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from broadbench import __version__
-from broadbench.cli.output import trials_note
+from broadbench import __version__, trials_note
 from broadbench.errors import BroadbenchError, DataError, SelectionError
 from broadbench.reports import figures as F
 from broadbench.reports.html import FigureBlock, render_html

@@ -16,7 +16,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from broadbench.cli.output import trials_note
+from broadbench import trials_note
 from broadbench.metrics import METRICS, Metric
 from broadbench.quality import TrialStats, runs
 from broadbench.reports.results import AlgorithmResult, common_trial_count, format_params

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from broadbench.cli.output import trials_note
+from broadbench import trials_note
 from broadbench.metrics import METRICS
 from broadbench.reports.results import AlgorithmResult, common_trial_count, format_params
 
