@@ -255,7 +255,7 @@ fn run_lanes<X: Lane, K: LaneFilter<X>>(k: &K, p: &Prepared<X::S>, first: usize)
         };
         k.step(&mut state, dt, splat3::<X>(g), obs);
         if !r[0].is_nan() {
-            let e = simd::error_angles(&K::quat(&state), r);
+            let e = simd::half_error_angles(&K::quat(&state), r);
             for (h, sum) in sum.iter_mut().enumerate().take(X::HALVES) {
                 for m in 0..3 {
                     let e = e[m].widen(h);
@@ -276,7 +276,7 @@ fn run_lanes<X: Lane, K: LaneFilter<X>>(k: &K, p: &Prepared<X::S>, first: usize)
             }
         }
     }
-    flat.into_iter().map(|sum_sq| RmseAccumulator { sum_sq, count }.rmse()).collect()
+    flat.into_iter().map(|sum_sq| RmseAccumulator { sum_sq, count }.rmse().map(|half| 2.0 * half)).collect()
 }
 
 macro_rules! isa_entry {

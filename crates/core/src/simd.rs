@@ -625,9 +625,13 @@ const TAN_PI_8: f64 = 0.414_213_562_373_095_03;
 ///
 /// Octant reduction without branches: swap so that `a ≤ b`, then map `a/b > tan(π/8)` through
 /// `atan(t) = π/4 + atan((a − b)/(a + b))`, leaving `|t| ≤ tan(π/8)` for one polynomial.
-/// In f64 the relative error is ≤ 5e-11 (tested against `f64::atan2`).
+/// In f64 the relative error is ≤ 5e-11 (tested against `f64::atan2`). f32 lanes take
+/// [`atan2_nonneg_f32`] instead.
 #[inline(always)]
 pub fn atan2_nonneg<W: Simd>(n: W, d: W) -> W {
+    if std::mem::size_of::<W::S>() == 4 {
+        return atan2_nonneg_f32(n, d);
+    }
     let zero = W::c(0.0);
     let one = W::c(1.0);
     let a = n.select_gt(d, d, n);
@@ -650,6 +654,69 @@ pub fn atan2_nonneg<W: Simd>(n: W, d: W) -> W {
     n.select_gt(d, (h_lo - r) + h_hi, r)
 }
 
+// atan(t)/t ≈ 1 + z·Q(z), z = t², on all of 0 ≤ t ≤ 1: degree 9, fitted (numpy, Lawson's
+// iteratively reweighted least squares) for the smallest maximum relative error with every
+// coefficient an f32 value: the leading 1 fixed, then each coefficient in turn rounded to f32 and
+// the rest refitted. Relative error ≤ 2.6e-9, mean 1.9e-10, below the ~1e-7 (unbiased) rounding
+// of f32 arithmetic itself. Ascending in t².
+const ATAN_POLY_F32: [f64; 10] = [
+    1.0,
+    -0.333_332_985_639_572_14,
+    0.199_985_325_336_456_3,
+    -0.142_640_724_778_175_35,
+    0.109_512_850_642_204_28,
+    -0.084_007_605_910_301_21,
+    0.057_910_393_923_521_04,
+    -0.031_129_552_051_424_98,
+    0.010_887_953_452_765_942,
+    -0.001_787_493_238_225_579_3,
+];
+
+/// [`atan2_nonneg`] for f32 lanes: after the swap to `a ≤ b`, one polynomial on `[0, 1]` with no
+/// octant reduction, which saves seven of ~30 operations per angle (the metric is over a third
+/// of a Mahony grid step) and is as accurate as f32 evaluates.
+#[inline(always)]
+fn atan2_nonneg_f32<W: Simd>(n: W, d: W) -> W {
+    let a = n.select_gt(d, d, n);
+    let b = n.select_gt(d, n, d);
+    atan_fold(n, d, a * at_least_tiny(b).recip_fast())
+}
+
+/// `atan2(√n2, √d2)` for `n2, d2 ≥ 0`: f32 lanes take one square root of the ratio instead of
+/// two of the arguments.
+#[inline(always)]
+fn atan2_squares<W: Simd>(n2: W, d2: W) -> W {
+    if std::mem::size_of::<W::S>() != 4 {
+        return atan2_nonneg(n2.sqrt_fast(), d2.sqrt_fast());
+    }
+    let a2 = n2.select_gt(d2, d2, n2);
+    let b2 = n2.select_gt(d2, n2, d2);
+    atan_fold(n2, d2, (a2 * at_least_tiny(b2).recip_fast()).sqrt_fast())
+}
+
+/// `max(b, smallest normal)`: `b = 0` only when both arguments are 0, and `0 · (1/tiny) = 0`
+/// then gives the angle 0 (one `max`, where a select against 0 costs a compare and a blend).
+#[inline(always)]
+fn at_least_tiny<W: Simd>(b: W) -> W {
+    let tiny = W::c(f32::MIN_POSITIVE as f64);
+    b.select_gt(tiny, b, tiny)
+}
+
+/// `atan(t)` for `0 ≤ t ≤ 1` by [`ATAN_POLY_F32`], or `π/2 − atan(t)` in the lanes where `n > d`
+/// (there the arguments were swapped so that `t ≤ 1`; the same compare as the swap's).
+#[inline(always)]
+fn atan_fold<W: Simd>(n: W, d: W, t: W) -> W {
+    let z = t * t;
+    let mut p = W::c(ATAN_POLY_F32[ATAN_POLY_F32.len() - 1]);
+    for &k in ATAN_POLY_F32.iter().rev().skip(1) {
+        p = p.mul_add(z, W::c(k));
+    }
+    let r = t * p;
+    // π/2 as hi + lo in f32, the lo part added first (f32's π/2 alone is 4.4e-8 high).
+    let (h_hi, h_lo) = split::<W>(std::f64::consts::FRAC_PI_2);
+    n.select_gt(d, (h_lo - r) + h_hi, r)
+}
+
 /// `v` as the nearest `S` and the rest (zero in f64).
 #[inline(always)]
 fn split<W: Simd>(v: f64) -> (W, W) {
@@ -662,6 +729,14 @@ fn split<W: Simd>(v: f64) -> (W, W) {
 /// precision (f32 lanes keep the well-conditioned atan2 form, good to ~1e-7 rad).
 #[inline(always)]
 pub fn error_angles<W: Simd>(q: &[W; 4], r: &[W::S; 4]) -> [W; 3] {
+    let two = W::c(2.0);
+    half_error_angles(q, r).map(|e| two * e)
+}
+
+/// Half the [`error_angles`]: the grid kernels square and sum these and double the RMSE once at
+/// the end, which is exact (a power of two) and saves three multiplications per sample.
+#[inline(always)]
+pub fn half_error_angles<W: Simd>(q: &[W; 4], r: &[W::S; 4]) -> [W; 3] {
     let s = W::splat;
     // q ⊗ r* with r* = [r0, −r1, −r2, −r3].
     let w = q[3].mul_add(s(r[3]), q[2].mul_add(s(r[2]), q[1].mul_add(s(r[1]), q[0] * s(r[0]))));
@@ -670,11 +745,9 @@ pub fn error_angles<W: Simd>(q: &[W; 4], r: &[W::S; 4]) -> [W; 3] {
     let z = q[2].mul_add(s(r[1]), q[1].mul_add(s(-r[2]), q[0].mul_add(s(-r[3]), q[3] * s(r[0]))));
     let (w, z) = (w.abs(), z.abs());
     let xy2 = x.mul_add(x, y * y);
-    let xy = xy2.sqrt_fast();
-    let wz = w.mul_add(w, z * z).sqrt_fast();
+    let wz2 = w.mul_add(w, z * z);
     let v = z.mul_add(z, xy2).sqrt_fast();
-    let two = W::c(2.0);
-    [two * atan2_nonneg(v, w), two * atan2_nonneg(z, w), two * atan2_nonneg(xy, wz)]
+    [atan2_nonneg(v, w), atan2_nonneg(z, w), atan2_squares(xy2, wz2)]
 }
 
 #[cfg(test)]
@@ -708,18 +781,29 @@ mod tests {
     }
 
     /// RMSE over angles spread up to `2·scale`: the f32 lane `2·atan2` against `f64::atan2` of the
-    /// same f32 inputs (what an f32 kernel feeds it), for the portable and AVX-512 types.
+    /// same f32 inputs (what an f32 kernel feeds it), for the portable and AVX-512 types, from the
+    /// arguments and from their squares (the inclination's path).
     #[test]
-    fn f32_atan2_rmse_within_1e_6_degree_of_exact() {
+    fn f32_atan2_rmse_within_1e_7_degree_of_exact() {
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = "avx512f,avx2,fma")]
         fn avx512(n: &[f32], d: &[f32], out: &mut [f32]) {
             let two = F32x16::c(2.0);
             (two * atan2_nonneg(F32x16::load(n), F32x16::load(d))).store(out);
         }
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx512f,avx2,fma")]
+        fn avx512_squares(n: &[f32], d: &[f32], out: &mut [f32]) {
+            let (n, d) = (F32x16::load(n), F32x16::load(d));
+            (F32x16::c(2.0) * atan2_squares(n * n, d * d)).store(out);
+        }
         let portable = |n: &[f32], d: &[f32], out: &mut [f32]| {
             let two = V::<f32, 16>::c(2.0);
             (two * atan2_nonneg(V::<f32, 16>::load(n), V::<f32, 16>::load(d))).store(out);
+        };
+        let portable_squares = |n: &[f32], d: &[f32], out: &mut [f32]| {
+            let (n, d) = (V::<f32, 16>::load(n), V::<f32, 16>::load(d));
+            (V::<f32, 16>::c(2.0) * atan2_squares(n * n, d * d)).store(out);
         };
         let mut seed = 0x9e37_79b9_7f4a_7c15u64;
         let mut next = || {
@@ -738,10 +822,11 @@ mod tests {
             }
             let exact: f64 = n.iter().zip(&d).map(|(&a, &b)| (2.0 * (a as f64).atan2(b as f64)).powi(2)).sum();
             type Kernel<'a> = Box<dyn Fn(&[f32], &[f32], &mut [f32]) + 'a>;
-            let mut kernels: Vec<(&str, Kernel)> = vec![("portable", Box::new(portable))];
+            let mut kernels: Vec<(&str, Kernel)> = vec![("portable", Box::new(portable)), ("portable squares", Box::new(portable_squares))];
             #[cfg(target_arch = "x86_64")]
             if is_x86_feature_detected!("avx512f") {
                 kernels.push(("avx512", Box::new(|n: &[f32], d: &[f32], o: &mut [f32]| unsafe { avx512(n, d, o) })));
+                kernels.push(("avx512 squares", Box::new(|n: &[f32], d: &[f32], o: &mut [f32]| unsafe { avx512_squares(n, d, o) })));
             }
             for (name, kernel) in kernels {
                 let mut out = vec![0f32; n.len()];
@@ -752,7 +837,8 @@ mod tests {
                 let approx: f64 = out.iter().map(|&e| (e as f64).powi(2)).sum();
                 let m = n.len() as f64;
                 let diff = ((approx / m).sqrt() - (exact / m).sqrt()).abs().to_degrees();
-                assert!(diff <= 1e-6, "{name}, angles up to {}°: RMSE off by {diff:e}°", 2.0 * scale_deg);
+                // The bound is 1e-6°; held to 1e-7° (observed ≤ 5.2e-8°, at 178°).
+                assert!(diff <= 1e-7, "{name}, angles up to {}°: RMSE off by {diff:e}°", 2.0 * scale_deg);
             }
         }
     }
