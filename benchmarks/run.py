@@ -107,14 +107,19 @@ def grid_walls(data_dir: str, quick: bool) -> tuple[list[dict], dict]:
     if shutil.which("broadbench") or (Path(sys.executable).parent / "broadbench").exists():
         exe = shutil.which("broadbench") or str(Path(sys.executable).parent / "broadbench")
         for name in ("madgwick",) if quick else ("madgwick", "mahony"):
-            with tempfile.TemporaryDirectory() as tmp:
-                cmd = [exe, "search", name, "--variant", "xio", "--data", data_dir, "--store", str(Path(tmp) / "s.sqlite"), "--json"]
-                start = time.perf_counter()
-                proc = subprocess.run(cmd, capture_output=True, text=True)
-                wall = time.perf_counter() - start
+            # Best of three for the sub-second Madgwick search, where one slow start-up shows.
+            repeat = 3 if name == "madgwick" else 1
+            walls_e2e, proc = [], None
+            for _ in range(repeat):
+                with tempfile.TemporaryDirectory() as tmp:
+                    cmd = [exe, "search", name, "--variant", "xio", "--data", data_dir, "--store", str(Path(tmp) / "s.sqlite"), "--json"]
+                    start = time.perf_counter()
+                    proc = subprocess.run(cmd, capture_output=True, text=True)
+                    walls_e2e.append(time.perf_counter() - start)
             ok = proc.returncode == 0
             rows.append({"item": "(b) paper grid, end to end", "what": f"broadbench search {name} --variant xio",
-                         "mode": "fresh store, CLI start-up and store writes included", "value": wall if ok else float("nan"),
+                         "mode": "fresh store, CLI start-up and store writes included" + (", best of 3" if repeat > 1 else ""),
+                         "value": min(walls_e2e) if ok else float("nan"),
                          "unit": "s wall", "ratio": "" if ok else f"failed: {proc.stderr.strip()[-80:]}"})
     return rows, walls
 
