@@ -61,7 +61,7 @@ def kernel_rates(trials, quick: bool) -> list[dict]:
         kernel = madgwick_grid if name == "madgwick" else mahony_grid
 
         def run(isa, threads, n, repeat=1):
-            """Best of `repeat` (time, CPUs busy): the small runs are short enough for noise to matter."""
+            """Best of `repeat` (time, CPUs busy): a difference of two times amplifies their noise."""
             runs = [timed(lambda: kernel(trials, variant, settings_for(name, n), isa=isa, threads=threads))
                     for _ in range(repeat)]
             return min((cpu if threads == 1 else wall, cpu / wall) for wall, cpu in runs)
@@ -70,7 +70,7 @@ def kernel_rates(trials, quick: bool) -> list[dict]:
         for mode, isa, threads, (lo, hi) in (("scalar, 1 core", "scalar", 1, (4, 12 if quick else 32)),
                                              ("lanes, 1 core", "auto", 1, (64, 256)),
                                              ("lanes, all cores", "auto", None, (128, 512))):
-            (t_lo, _), (t_hi, busy) = run(isa, threads, lo, repeat=3), run(isa, threads, hi)
+            (t_lo, _), (t_hi, busy) = run(isa, threads, lo, repeat=3), run(isa, threads, hi, repeat=3)
             per_setting = (t_hi - t_lo) / (hi - lo)
             res[mode] = n_samples / per_setting
             if isa == "scalar":
