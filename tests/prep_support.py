@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+import h5py
 import numpy as np
 
 from broadbench.data import Trial
@@ -120,3 +121,13 @@ def heading_offset_and_rmse(est: np.ndarray, ref: np.ndarray, movement: np.ndarr
     psi = float(np.angle(np.mean(np.exp(2j * np.arctan2(qe[:, 3], qe[:, 0])))))
     corrected = quat_mul(quat_from_axis_angle([0, 0, 1], -psi), est)
     return float(np.rad2deg(psi)), trial_rmse(np.where(use[:, None], corrected, ref), ref, use).total
+
+
+def write_h5(path, fields: dict) -> None:
+    """A raw recording as HDF5: arrays as datasets, ``sampling_rate`` as an attribute."""
+    with h5py.File(path, "w") as f:
+        for k, v in fields.items():
+            if k == "sampling_rate":
+                f.attrs[k] = v
+            else:
+                f[k] = v

@@ -6,22 +6,12 @@ from __future__ import annotations
 
 import json
 
-import h5py
 import numpy as np
 import scipy.io
-from prep_support import heading_offset_and_rmse, random_frames, raw_recordings
+from prep_support import heading_offset_and_rmse, random_frames, raw_recordings, write_h5
 
 from broadbench.data import Dataset, load_trial
 from broadbench.prep import build
-
-
-def write_h5(path, fields):
-    with h5py.File(path, "w") as f:
-        for k, v in fields.items():
-            if k == "sampling_rate":
-                f.attrs[k] = v
-            else:
-                f[k] = v
 
 
 def test_build_from_raw_recordings(dataset, tmp_path):

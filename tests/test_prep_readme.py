@@ -7,9 +7,8 @@ import re
 import shlex
 from pathlib import Path
 
-import h5py
 import numpy as np
-from prep_support import OMC_RATE, heading_offset_and_rmse, random_frames, raw_recordings
+from prep_support import OMC_RATE, heading_offset_and_rmse, random_frames, raw_recordings, write_h5
 
 from broadbench.cli.main import run
 
@@ -21,15 +20,6 @@ def section() -> str:
     start = text.index("## Build your own benchmark")
     end = text.find("\n## ", start + 1)
     return text[start: end if end > 0 else None]
-
-
-def write_h5(path: Path, fields: dict) -> None:
-    with h5py.File(path, "w") as f:
-        for k, v in fields.items():
-            if k == "sampling_rate":
-                f.attrs[k] = v
-            else:
-                f[k] = v
 
 
 def test_python_example_runs(dataset, capsys):

@@ -9,10 +9,10 @@ import typer
 
 from broadbench.cli.options import JsonOpt, VariantOpt
 from broadbench.cli.output import console, print_json, print_table
-from broadbench.cli.search_cmd import (BootstrapOpt, SeedOpt, StoreOpt, print_failures, print_groups, print_summary,
-                                       print_trials)
+from broadbench.cli.search_cmd import BootstrapOpt, SeedOpt, StoreOpt, print_search
 from broadbench.errors import DataError, SelectionError
 from broadbench.search import summary_from_store
+from broadbench.search.summary import N_BOOTSTRAP
 from broadbench.store import DEFAULT_STORE, ResultsStore
 
 app = typer.Typer(help="The results store: list, show and export stored evaluations.", no_args_is_help=True)
@@ -43,20 +43,13 @@ def show(
     version: Annotated[Optional[str], typer.Option("--version", help="algorithm version (default: current)")] = None,
     per_trial: Annotated[bool, typer.Option("--per-trial", help="also print the per-trial table")] = False,
     seed: SeedOpt = 0,
-    bootstrap: BootstrapOpt = 1000,
+    bootstrap: BootstrapOpt = N_BOOTSTRAP,
     store: StoreOpt = Path(DEFAULT_STORE),
     json: JsonOpt = False,
 ) -> None:
     """The search summary (TAGP, ITOP, groups, CV, CI) of everything stored for one algorithm variant."""
     summary = summary_from_store(_open(store), algorithm, variant, version=version, n_bootstrap=bootstrap, seed=seed)
-    if json:
-        print_json(summary.to_json())
-        return
-    print_summary(summary)
-    print_groups(summary)
-    if per_trial:
-        print_trials(summary)
-    print_failures(summary)
+    print_search(summary, per_trial, json)
 
 
 @app.command("export")

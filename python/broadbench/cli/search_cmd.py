@@ -63,14 +63,7 @@ def search_(
     selected, options = selection(data, trials, store, jobs, scheduler, json)
     summary = search(selected, algorithm, variant, grid_items=grid, optimize=optimize, refine=refine, budget=budget,
                      objective=objective, seed=seed, n_bootstrap=bootstrap, **options)
-    if json:
-        print_json(summary.to_json())
-        return
-    print_summary(summary)
-    print_groups(summary)
-    if per_trial:
-        print_trials(summary)
-    print_failures(summary)
+    print_search(summary, per_trial, json)
 
 
 def leaderboard_(
@@ -129,6 +122,18 @@ def _caption(s: SearchSummary) -> str:
     if s.search.get("heading_meaningful") is False:
         text += "; 6D: heading and total start from an arbitrary heading, read the inclination numbers"
     return text
+
+
+def print_search(s: SearchSummary, per_trial: bool, json: bool) -> None:
+    """What `search` and `results show` print: the summary, groups, optionally trials, failures; or JSON."""
+    if json:
+        print_json(s.to_json())
+        return
+    print_summary(s)
+    print_groups(s)
+    if per_trial:
+        print_trials(s)
+    print_failures(s)
 
 
 def print_summary(s: SearchSummary) -> None:
