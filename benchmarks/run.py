@@ -62,14 +62,18 @@ def kernel_rates(trials, quick: bool) -> list[dict]:
 
         def run(isa, threads, n, repeat=1):
             """Best of `repeat` (time, CPUs busy): a difference of two times amplifies their noise."""
-            runs = [timed(lambda: kernel(trials, variant, settings_for(name, n), isa=isa, threads=threads))
-                    for _ in range(repeat)]
+            runs = [
+                timed(lambda: kernel(trials, variant, settings_for(name, n), isa=isa, threads=threads))
+                for _ in range(repeat)
+            ]
             return min((cpu if threads == 1 else wall, cpu / wall) for wall, cpu in runs)
 
         res, prep, busy = {}, 0.0, 1.0
-        for mode, isa, threads, (lo, hi) in (("scalar, 1 core", "scalar", 1, (4, 12 if quick else 32)),
-                                             ("lanes, 1 core", "auto", 1, (64, 256)),
-                                             ("lanes, all cores", "auto", None, (128, 512))):
+        for mode, isa, threads, (lo, hi) in (
+            ("scalar, 1 core", "scalar", 1, (4, 12 if quick else 32)),
+            ("lanes, 1 core", "auto", 1, (64, 256)),
+            ("lanes, all cores", "auto", None, (128, 512)),
+        ):
             (t_lo, _), (t_hi, busy) = run(isa, threads, lo, repeat=3), run(isa, threads, hi, repeat=3)
             per_setting = (t_hi - t_lo) / (hi - lo)
             res[mode] = n_samples / per_setting
@@ -84,10 +88,26 @@ def kernel_rates(trials, quick: bool) -> list[dict]:
                 ratio = f"{rate / res['scalar, 1 core']:.1f}× scalar"
             elif mode == "lanes, all cores":
                 ratio = f"{rate / res['lanes, 1 core']:.2f}× one core, {busy:.1f} CPUs busy"
-            rows.append({"item": "(a) filter steps/s", "what": f"{name} {variant}", "mode": mode,
-                         "value": rate / 1e6, "unit": "M steps/s", "ratio": ratio})
-        rows.append({"item": "(a) trial preparation", "what": f"{name} {variant}", "mode": "scalar, 1 core, once per grid",
-                     "value": prep / n_samples * 1e9, "unit": "ns/sample", "ratio": ""})
+            rows.append(
+                {
+                    "item": "(a) filter steps/s",
+                    "what": f"{name} {variant}",
+                    "mode": mode,
+                    "value": rate / 1e6,
+                    "unit": "M steps/s",
+                    "ratio": ratio,
+                }
+            )
+        rows.append(
+            {
+                "item": "(a) trial preparation",
+                "what": f"{name} {variant}",
+                "mode": "scalar, 1 core, once per grid",
+                "value": prep / n_samples * 1e9,
+                "unit": "ns/sample",
+                "ratio": "",
+            }
+        )
     return rows
 
 
@@ -101,9 +121,16 @@ def grid_walls(data_dir: str, quick: bool) -> tuple[list[dict], dict]:
         wall = time.perf_counter() - start
         walls[name] = wall
         steps = len(grid.settings) * sum(t.n_samples for t in trials)
-        rows.append({"item": "(b) paper grid, evaluate_grid", "what": f"{name} xio, {len(grid.settings)} settings",
-                     "mode": f"{trials_note(len(trials))}", "value": wall, "unit": "s wall",
-                     "ratio": f"{steps / wall / 1e6:.0f} M steps/s"})
+        rows.append(
+            {
+                "item": "(b) paper grid, evaluate_grid",
+                "what": f"{name} xio, {len(grid.settings)} settings",
+                "mode": f"{trials_note(len(trials))}",
+                "value": wall,
+                "unit": "s wall",
+                "ratio": f"{steps / wall / 1e6:.0f} M steps/s",
+            }
+        )
     if shutil.which("broadbench") or (Path(sys.executable).parent / "broadbench").exists():
         exe = shutil.which("broadbench") or str(Path(sys.executable).parent / "broadbench")
         for name in ("madgwick",) if quick else ("madgwick", "mahony"):
@@ -112,15 +139,33 @@ def grid_walls(data_dir: str, quick: bool) -> tuple[list[dict], dict]:
             walls_e2e, proc = [], None
             for _ in range(repeat):
                 with tempfile.TemporaryDirectory() as tmp:
-                    cmd = [exe, "search", name, "--variant", "xio", "--data", data_dir, "--store", str(Path(tmp) / "s.sqlite"), "--json"]
+                    cmd = [
+                        exe,
+                        "search",
+                        name,
+                        "--variant",
+                        "xio",
+                        "--data",
+                        data_dir,
+                        "--store",
+                        str(Path(tmp) / "s.sqlite"),
+                        "--json",
+                    ]
                     start = time.perf_counter()
                     proc = subprocess.run(cmd, capture_output=True, text=True)
                     walls_e2e.append(time.perf_counter() - start)
             ok = proc.returncode == 0
-            rows.append({"item": "(b) paper grid, end to end", "what": f"broadbench search {name} --variant xio",
-                         "mode": "fresh store, CLI start-up and store writes included" + (", best of 3" if repeat > 1 else ""),
-                         "value": min(walls_e2e) if ok else float("nan"),
-                         "unit": "s wall", "ratio": "" if ok else f"failed: {proc.stderr.strip()[-80:]}"})
+            rows.append(
+                {
+                    "item": "(b) paper grid, end to end",
+                    "what": f"broadbench search {name} --variant xio",
+                    "mode": "fresh store, CLI start-up and store writes included"
+                    + (", best of 3" if repeat > 1 else ""),
+                    "value": min(walls_e2e) if ok else float("nan"),
+                    "unit": "s wall",
+                    "ratio": "" if ok else f"failed: {proc.stderr.strip()[-80:]}",
+                }
+            )
     return rows, walls
 
 
@@ -138,9 +183,16 @@ def baseline(data_dir: str, walls: dict, quick: bool) -> list[dict]:
                 trial_rmse(algo.estimate(t, "xio", **s), t.opt_quat, t.movement, impl="numpy")
         per_setting = (time.perf_counter() - start) / len(sample)
         full = per_setting * len(settings)
-        rows.append({"item": "(c) straightforward baseline", "what": f"{name} xio, {len(settings)} settings",
-                     "mode": f"measured on {len(sample)} settings, scaled", "value": full, "unit": "s wall",
-                     "ratio": f"fused grid {full / walls[name]:.0f}× faster"})
+        rows.append(
+            {
+                "item": "(c) straightforward baseline",
+                "what": f"{name} xio, {len(settings)} settings",
+                "mode": f"measured on {len(sample)} settings, scaled",
+                "value": full,
+                "unit": "s wall",
+                "ratio": f"fused grid {full / walls[name]:.0f}× faster",
+            }
+        )
     return rows
 
 
@@ -148,8 +200,10 @@ def peers(data_dir: str) -> list[dict]:
     """(d) samples/s of one run over one trial."""
     t = Dataset.open(data_dir).trials(STEP_TRIAL)[0]
     n = t.n_samples
-    runs = {"broadbench madgwick xio (Rust, one run → (N,4))": lambda: get("madgwick").estimate(t, "xio", beta=0.1),
-            "broadbench mahony xio (Rust, one run → (N,4))": lambda: get("mahony").estimate(t, "xio")}
+    runs = {
+        "broadbench madgwick xio (Rust, one run → (N,4))": lambda: get("madgwick").estimate(t, "xio", beta=0.1),
+        "broadbench mahony xio (Rust, one run → (N,4))": lambda: get("mahony").estimate(t, "xio"),
+    }
     try:
         import vqf
 
@@ -174,6 +228,7 @@ def peers(data_dir: str) -> list[dict]:
         runs["ahrs Madgwick (NumPy)"] = lambda: ahrs.filters.Madgwick(gyr=t.gyr, acc=t.acc, mag=t.mag, frequency=t.rate)
     except ImportError:
         pass
+
     def best(fn) -> float:
         """Best of three wall times (the first call also pays page faults), one for a run over 1 s."""
         first = timed(fn)[0]
@@ -181,9 +236,17 @@ def peers(data_dir: str) -> list[dict]:
 
     rates = {label: n / best(fn) for label, fn in runs.items()}
     ours = rates["broadbench madgwick xio (Rust, one run → (N,4))"]
-    return [{"item": "(d) peers, one trial", "what": label, "mode": f"{t.name}, {n} samples", "value": r / 1e6,
-             "unit": "M samples/s", "ratio": "" if label.startswith("broadbench") else f"madgwick {ours / r:.1f}× faster"}
-            for label, r in rates.items()]
+    return [
+        {
+            "item": "(d) peers, one trial",
+            "what": label,
+            "mode": f"{t.name}, {n} samples",
+            "value": r / 1e6,
+            "unit": "M samples/s",
+            "ratio": "" if label.startswith("broadbench") else f"madgwick {ours / r:.1f}× faster",
+        }
+        for label, r in rates.items()
+    ]
 
 
 def main() -> None:
@@ -198,11 +261,16 @@ def main() -> None:
     grid_rows, walls = grid_walls(str(ds.root), args.quick)
     rows += grid_rows + baseline(str(ds.root), walls, args.quick) + peers(str(ds.root))
     load = os.getloadavg()
-    machine = (f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, lane ISA {_core.cpu_isa()}; "
-               f"load average {load[0]:.1f} at the start of the run — a shared machine, so wall-clock numbers vary")
-    print_table("broadbench benchmark (make bench)", ["item", "what", "mode", "value", "unit", "ratio / note"],
-                [[r["item"], r["what"], r["mode"], r["value"], r["unit"], r["ratio"]] for r in rows],
-                caption=f"{machine}; grids on {trials_note(len(trials), ds.n_total)}")
+    machine = (
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, lane ISA {_core.cpu_isa()}; "
+        f"load average {load[0]:.1f} at the start of the run — a shared machine, so wall-clock numbers vary"
+    )
+    print_table(
+        "broadbench benchmark (make bench)",
+        ["item", "what", "mode", "value", "unit", "ratio / note"],
+        [[r["item"], r["what"], r["mode"], r["value"], r["unit"], r["ratio"]] for r in rows],
+        caption=f"{machine}; grids on {trials_note(len(trials), ds.n_total)}",
+    )
     if args.json:
         args.json.write_text(json.dumps({"machine": machine, "rows": rows}, indent=2))
 

@@ -22,7 +22,9 @@ def pytest_configure(config):
 def _data_dir() -> Path:
     value = os.environ.get("BROADBENCH_DATA")
     if not value or not Path(value).is_dir():
-        raise pytest.UsageError("set BROADBENCH_DATA to a BROAD folder (e.g. ../shared/broad); the tests need real trials")
+        raise pytest.UsageError(
+            "set BROADBENCH_DATA to a BROAD folder (e.g. ../shared/broad); the tests need real trials"
+        )
     return Path(value)
 
 

@@ -46,9 +46,16 @@ def unsync(trial: Trial, offset_s: float, drift_ppm: float, crop_s: float = 2.5)
     t_end = (trial.n_samples - 1) / trial.rate
     n_omc = int(np.floor((t_end - crop_s - offset_s) / (scale / OMC_RATE))) + 1
     times = crop_s + offset_s + scale * np.arange(n_omc) / OMC_RATE
-    return Unsynced(trial.gyr[c:], trial.rate, interpolate_at(trial.opt_quat, trial.rate, times),
-                    interpolate_at(trial.opt_pos, trial.rate, times), trial.opt_quat[c:], trial.movement[c:],
-                    offset_s, scale)
+    return Unsynced(
+        trial.gyr[c:],
+        trial.rate,
+        interpolate_at(trial.opt_quat, trial.rate, times),
+        interpolate_at(trial.opt_pos, trial.rate, times),
+        trial.opt_quat[c:],
+        trial.movement[c:],
+        offset_s,
+        scale,
+    )
 
 
 def random_rotation(rng: np.random.Generator, max_deg: float) -> np.ndarray:
@@ -99,12 +106,14 @@ def unalign(trial: Trial, rng_or_frames: np.random.Generator | Frames, *, crop: 
     return Unaligned(trial.gyr[crop] + f.gyr_bias, trial.acc[crop], trial.mag[crop], omc_quat, omc_pos, f)
 
 
-def raw_recordings(trial: Trial, frames: Frames, offset_s: float, drift_ppm: float,
-                   crop: slice = slice(None)) -> tuple[dict, dict, Unsynced]:
+def raw_recordings(
+    trial: Trial, frames: Frames, offset_s: float, drift_ppm: float, crop: slice = slice(None)
+) -> tuple[dict, dict, Unsynced]:
     """Raw IMU and OMC recordings (fields of the raw file format) of an un-aligned, un-synchronized trial."""
     u = unalign(trial, frames, crop=crop)
-    shifted = replace(trial, gyr=u.gyr, acc=u.acc, mag=u.mag, opt_quat=u.omc_quat, opt_pos=u.omc_pos,
-                      movement=trial.movement[crop])
+    shifted = replace(
+        trial, gyr=u.gyr, acc=u.acc, mag=u.mag, opt_quat=u.omc_quat, opt_pos=u.omc_pos, movement=trial.movement[crop]
+    )
     s = unsync(shifted, offset_s, drift_ppm)
     c = len(u.gyr) - len(s.gyr)
     s = replace(s, reference=trial.opt_quat[crop][c:])

@@ -11,13 +11,24 @@ import numpy as np
 from broadbench.evaluation import GridResult, expand_grid
 from broadbench.metrics import METRICS
 
-GROUPS = {"all_trials": None, "undisturbed": ("01", "02", "03"), "fast": ("03",), "disturbed": ("04", "05"),
-          "office_environment": ()}
+GROUPS = {
+    "all_trials": None,
+    "undisturbed": ("01", "02", "03"),
+    "fast": ("03",),
+    "disturbed": ("04", "05"),
+    "office_environment": (),
+}
 TRIALS = ("01_slow", "02_slow", "03_fast", "04_disturbed", "05_disturbed")
 
 
-def bowl_grid(algorithm: str, grid: dict[str, list[float]] | list[dict[str, float]], centre: dict[str, float],
-              scale: float = 1.0, seed: int = 0, variant: str = "default") -> GridResult:
+def bowl_grid(
+    algorithm: str,
+    grid: dict[str, list[float]] | list[dict[str, float]],
+    centre: dict[str, float],
+    scale: float = 1.0,
+    seed: int = 0,
+    variant: str = "default",
+) -> GridResult:
     """RMSE = floor · (1 + ½ Σ ((p − c_t) / c)²) per trial and metric; each trial's optimum c_t lies
     near ``centre``, so ITOP < TAGP as on real data."""
     rng = np.random.default_rng(seed)
@@ -47,23 +58,38 @@ def summary_of(grid: GridResult, n_total: int = 39) -> dict:
     for g, members in GROUPS.items():
         idx = [i for i, n in enumerate(grid.trial_names) if members is None or n[:2] in members]
         if idx:
-            groups[g] = {"tagp": block(grid.rmse_deg[best, idx].mean(axis=0)), "itop": block(itop[idx].mean(axis=0)),
-                         "n_trials": len(idx)}
+            groups[g] = {
+                "tagp": block(grid.rmse_deg[best, idx].mean(axis=0)),
+                "itop": block(itop[idx].mean(axis=0)),
+                "n_trials": len(idx),
+            }
         else:
             groups[g] = {"tagp": dict.fromkeys(keys), "itop": dict.fromkeys(keys), "n_trials": 0}
     tagp = block(mean[best])
     return {
-        "algorithm": grid.algorithm, "variant": grid.variant, "n_trials": len(grid.trial_names),
+        "algorithm": grid.algorithm,
+        "variant": grid.variant,
+        "n_trials": len(grid.trial_names),
         "n_trials_total": n_total,
         "tagp": {**tagp, "params": grid.settings[best]},
         "itop": block(itop.mean(axis=0)),
-        "objectives": {m.value: {"params": grid.settings[int(np.argmin(mean[:, k]))],
-                                 "value_deg": float(mean[:, k].min())} for k, m in enumerate(METRICS)},
+        "objectives": {
+            m.value: {"params": grid.settings[int(np.argmin(mean[:, k]))], "value_deg": float(mean[:, k].min())}
+            for k, m in enumerate(METRICS)
+        },
         "groups": groups,
-        "trials": {n: {"tagp": block(grid.rmse_deg[best, t]), "best_params": grid.settings[per_trial_best[t]],
-                       "best_total_rmse_deg": float(grid.rmse_deg[per_trial_best[t], t, 0])}
-                   for t, n in enumerate(grid.trial_names)},
-        "cv": {"loto_total_rmse_deg": tagp["total_rmse_deg"] * 1.05, "logo_total_rmse_deg": tagp["total_rmse_deg"] * 1.1},
+        "trials": {
+            n: {
+                "tagp": block(grid.rmse_deg[best, t]),
+                "best_params": grid.settings[per_trial_best[t]],
+                "best_total_rmse_deg": float(grid.rmse_deg[per_trial_best[t], t, 0]),
+            }
+            for t, n in enumerate(grid.trial_names)
+        },
+        "cv": {
+            "loto_total_rmse_deg": tagp["total_rmse_deg"] * 1.05,
+            "logo_total_rmse_deg": tagp["total_rmse_deg"] * 1.1,
+        },
         "ci95_total_rmse_deg": [tagp["total_rmse_deg"] * 0.8, tagp["total_rmse_deg"] * 1.25],
     }
 
@@ -73,9 +99,13 @@ def synthetic_results():
     from broadbench.reports.results import AlgorithmResult
 
     one = bowl_grid("madgwick", {"beta": list(np.round(np.arange(0.01, 0.301, 0.01), 2))}, {"beta": 0.12})
-    two = bowl_grid("mahony", {"Kp": list(np.round(np.arange(0.1, 2.01, 0.1), 2)),
-                               "Ki": list(np.round(np.arange(0, 0.0041, 0.0005), 4))},
-                    {"Kp": 0.7, "Ki": 0.0012}, scale=1.4, seed=1)
+    two = bowl_grid(
+        "mahony",
+        {"Kp": list(np.round(np.arange(0.1, 2.01, 0.1), 2)), "Ki": list(np.round(np.arange(0, 0.0041, 0.0005), 4))},
+        {"Kp": 0.7, "Ki": 0.0012},
+        scale=1.4,
+        seed=1,
+    )
     none = bowl_grid("triad", {}, {}, scale=3.0, seed=2)
     return [AlgorithmResult(summary_of(g), g) for g in (one, two, none)]
 
@@ -99,6 +129,14 @@ def fill_store(path, dataset):
     store = ResultsStore(path)
     trials = dataset.trials(STORE_TRIALS)
     for algorithm, variant, grid in STORE_SEARCHES:
-        search(trials, algorithm, variant, grid_items=grid, store=store, groups=dataset.groups,
-               n_trials_total=dataset.n_total, n_bootstrap=200)
+        search(
+            trials,
+            algorithm,
+            variant,
+            grid_items=grid,
+            store=store,
+            groups=dataset.groups,
+            n_trials_total=dataset.n_total,
+            n_bootstrap=200,
+        )
     return store

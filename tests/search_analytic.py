@@ -51,12 +51,33 @@ def offset_kernel(trials, variant: str, settings: list[dict]) -> np.ndarray:
 
 
 BETA = Param("beta", 0.1, "", (0.0, 1.0))
-register(Algorithm("offset", "ground truth turned by a beta-dependent heading offset (test)", offset, (BETA,),
-                   runs_in="plugin"))
+register(
+    Algorithm(
+        "offset", "ground truth turned by a beta-dependent heading offset (test)", offset, (BETA,), runs_in="plugin"
+    )
+)
 GAIN = Param("gain", 0.1, "", (1e-3, 10.0), "log")
-register(Algorithm("logoffset", "ground truth turned by a log-gain-dependent offset (test)", logoffset, (GAIN,),
-                   runs_in="plugin"))
-register(Algorithm("offset2", "offset and logoffset together: two parameters, no paper grid (test)", offset2,
-                   (BETA, GAIN), runs_in="plugin"))
-register(Algorithm("kernelled", "offset with a fused kernel that fails on trial 3 (test)", offset, (BETA,),
-                   runs_in="plugin", grid_kernel=offset_kernel))
+register(
+    Algorithm(
+        "logoffset", "ground truth turned by a log-gain-dependent offset (test)", logoffset, (GAIN,), runs_in="plugin"
+    )
+)
+register(
+    Algorithm(
+        "offset2",
+        "offset and logoffset together: two parameters, no paper grid (test)",
+        offset2,
+        (BETA, GAIN),
+        runs_in="plugin",
+    )
+)
+register(
+    Algorithm(
+        "kernelled",
+        "offset with a fused kernel that fails on trial 3 (test)",
+        offset,
+        (BETA,),
+        runs_in="plugin",
+        grid_kernel=offset_kernel,
+    )
+)

@@ -30,7 +30,9 @@ def lowpass(x: np.ndarray, rate: float, tau: float) -> np.ndarray:
 
 
 def lowpass_triad(trial, variant: str, params: dict) -> np.ndarray:
-    t = SimpleNamespace(acc=lowpass(trial.acc, trial.rate, params["tau"]), mag=lowpass(trial.mag, trial.rate, params["tau"]))
+    t = SimpleNamespace(
+        acc=lowpass(trial.acc, trial.rate, params["tau"]), mag=lowpass(trial.mag, trial.rate, params["tau"])
+    )
     return triad(t, variant, params)
 
 
@@ -39,7 +41,7 @@ def flaky(trial, variant: str, params: dict) -> np.ndarray:
     if trial.number == 2:
         raise RuntimeError("filter exploded")
     if trial.number == 3:
-        q[len(q) // 2:] = np.nan  # diverged
+        q[len(q) // 2 :] = np.nan  # diverged
     if trial.number == 5:
         return q[:-1]  # wrong length
     return q
@@ -50,7 +52,8 @@ def slow_triad(trial, variant: str, params: dict) -> np.ndarray:
     return lowpass_triad(trial, variant, params)
 
 
-register(Algorithm("lowpass_triad", "TRIAD on low-passed acc/mag (test plugin)", lowpass_triad, (TAU,),
-                   runs_in="plugin"))
+register(
+    Algorithm("lowpass_triad", "TRIAD on low-passed acc/mag (test plugin)", lowpass_triad, (TAU,), runs_in="plugin")
+)
 register(Algorithm("flaky", "fails on trials 2, 3 and 5 (test plugin)", flaky, (TAU,), runs_in="plugin"))
 register(Algorithm("slow_triad", "lowpass_triad that sleeps (test plugin)", slow_triad, (TAU,), runs_in="plugin"))

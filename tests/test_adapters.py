@@ -23,11 +23,17 @@ from broadbench.frames import EarthFrame, quat_conj
 from broadbench.metrics import trial_rmse
 
 
-
 def head(trial, n: int):
     """The first n samples (the pure-Python filters take ~100 µs per sample)."""
-    return replace(trial, gyr=trial.gyr[:n], acc=trial.acc[:n], mag=trial.mag[:n], opt_quat=trial.opt_quat[:n],
-                   opt_pos=trial.opt_pos[:n], movement=np.ones(n, dtype=bool))
+    return replace(
+        trial,
+        gyr=trial.gyr[:n],
+        acc=trial.acc[:n],
+        mag=trial.mag[:n],
+        opt_quat=trial.opt_quat[:n],
+        opt_pos=trial.opt_pos[:n],
+        movement=np.ones(n, dtype=bool),
+    )
 
 
 def rmse(q, trial):
@@ -46,15 +52,22 @@ def trial24(dataset):
 
 # --- vqf -----------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("variant, key, kwargs", [
-    ("9D", "quat9D", {}), ("6D", "quat6D", {}),
-    ("9D-no-rest-bias", "quat9D", {"restBiasEstEnabled": False}),
-    ("9D-no-mag-rejection", "quat9D", {"magDistRejectionEnabled": False}),
-    ("6D-no-motion-bias", "quat6D", {"motionBiasEstEnabled": False}),
-])
+
+@pytest.mark.parametrize(
+    "variant, key, kwargs",
+    [
+        ("9D", "quat9D", {}),
+        ("6D", "quat6D", {}),
+        ("9D-no-rest-bias", "quat9D", {"restBiasEstEnabled": False}),
+        ("9D-no-mag-rejection", "quat9D", {"magDistRejectionEnabled": False}),
+        ("6D-no-motion-bias", "quat6D", {"motionBiasEstEnabled": False}),
+    ],
+)
 def test_vqf_equals_the_library(trial02, variant, key, kwargs):
     mag = trial02.mag if key == "quat9D" else None
-    direct = vqf.VQF(1 / trial02.rate, tauAcc=1.5, tauMag=20.0, **kwargs).updateBatch(trial02.gyr, trial02.acc, mag)[key]
+    direct = vqf.VQF(1 / trial02.rate, tauAcc=1.5, tauMag=20.0, **kwargs).updateBatch(trial02.gyr, trial02.acc, mag)[
+        key
+    ]
     np.testing.assert_array_equal(get("vqf").estimate(trial02, variant, tauAcc=1.5, tauMag=20.0), direct)
 
 
@@ -80,10 +93,13 @@ def test_six_d_variants_are_flagged():
     assert algo.heading_meaningless("6D") and algo.heading_meaningless("6D-no-rest-bias")
     assert not algo.heading_meaningless("9D") and not algo.heading_meaningless()
     assert get("riann").heading_meaningless() and get("fusion").heading_meaningless("6D")
-    assert not get("strapdown").heading_meaningless()  # gyro-only from the true start: heading drifts but means something
+    assert not get(
+        "strapdown"
+    ).heading_meaningless()  # gyro-only from the true start: heading drifts but means something
 
 
 # --- imufusion -----------------------------------------------------------------------------------
+
 
 def test_fusion_equals_the_library_with_converted_units(short02):
     ahrs = imufusion.Ahrs()
@@ -109,8 +125,11 @@ def test_fusion_rejection_timeout_is_in_seconds():
     # The unit the adapter documents: a constant 46° accelerometer error is rejected for exactly
     # rejection_timeout seconds at the configured sample rate, then recovery forces it back in.
     for rate, timeout in ((100.0, 1.0), (50.0, 2.0)):
-        s = fusion.settings(imufusion, rate, {"gain": 0.5, "acceleration_rejection": 10.0, "magnetic_rejection": 0.0,
-                                              "rejection_timeout": timeout})
+        s = fusion.settings(
+            imufusion,
+            rate,
+            {"gain": 0.5, "acceleration_rejection": 10.0, "magnetic_rejection": 0.0, "rejection_timeout": timeout},
+        )
         ahrs = imufusion.Ahrs()
         ahrs.set_settings(s)
         for _ in range(int(4 * rate)):  # past the 3 s start-up ramp
@@ -141,9 +160,13 @@ def test_ahrs_adapters_convert_the_library_output(short02, key, variant):
     filters = ahrs.filters
     spec = ahrs_filters._FILTERS[key]
     params = {p.name: p.default for p in spec.params}
-    direct = getattr(filters, spec.cls)(gyr=short02.gyr, acc=spec.acc_sign * short02.acc,
-                                        mag=short02.mag if variant == "9D" else None, frequency=short02.rate,
-                                        **spec.kwargs(params)).Q
+    direct = getattr(filters, spec.cls)(
+        gyr=short02.gyr,
+        acc=spec.acc_sign * short02.acc,
+        mag=short02.mag if variant == "9D" else None,
+        frequency=short02.rate,
+        **spec.kwargs(params),
+    ).Q
     q = get(f"ahrs-{key}").estimate(short02, variant)
     np.testing.assert_allclose(q, ahrs_filters.to_enu(key, direct), atol=1e-12)
     r = rmse(q, short02)
@@ -158,6 +181,7 @@ def test_ahrs_adapters_convert_the_library_output(short02, key, variant):
 
 # --- riann ---------------------------------------------------------------------------------------
 
+
 def test_riann_equals_the_packaged_model_and_tracks_inclination(trial02):
     direct = riann.RIANN(riann_nn.model_path()).predict(trial02.acc, trial02.gyr, trial02.rate)
     q = get("riann").estimate(trial02)
@@ -166,6 +190,7 @@ def test_riann_equals_the_packaged_model_and_tracks_inclination(trial02):
 
 
 # --- failure modes -------------------------------------------------------------------------------
+
 
 def test_missing_library_is_a_one_line_error():
     with pytest.raises(SelectionError, match="needs the Python package 'no-such-dist'.*pip install no-such-dist"):

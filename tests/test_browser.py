@@ -26,9 +26,19 @@ import websocket  # websocket-client, a dev dependency
 pytestmark = pytest.mark.browser
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         "--disable-dev-shm-usage", "--hide-scrollbars", "--remote-debugging-port=0"]
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-dev-shm-usage",
+    "--hide-scrollbars",
+    "--remote-debugging-port=0",
+]
 SCREENSHOT_DIR = Path(os.environ.get("BROADBENCH_SCREENSHOT_DIR", tempfile.gettempdir()))
 
 
@@ -81,8 +91,12 @@ def chromium():
     if not Path(CHROMIUM).exists():
         pytest.fail("chromium is not installed: run `make browser` (make test does it)")
     profile = tempfile.mkdtemp(prefix="broadbench-chromium-")
-    proc = subprocess.Popen([CHROMIUM, *FLAGS, f"--user-data-dir={profile}", "about:blank"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [CHROMIUM, *FLAGS, f"--user-data-dir={profile}", "about:blank"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         url = None
         deadline = time.monotonic() + 60
@@ -125,25 +139,37 @@ def load_page(tools: DevTools, path: Path) -> tuple[str, dict]:
     tools.call("Emulation.setDeviceMetricsOverride", session, width=1280, height=900, deviceScaleFactor=1, mobile=False)
     tools.call("Page.navigate", session, url=path.resolve().as_uri())
     tools.wait_for("Page.loadEventFired", session)
-    state = tools.call("Runtime.evaluate", session, returnByValue=True, awaitPromise=True, expression="""
+    state = tools.call(
+        "Runtime.evaluate",
+        session,
+        returnByValue=True,
+        awaitPromise=True,
+        expression="""
         Promise.all(Array.from(document.images).map(i => i.decode().then(() => true, () => false)))
           .then(decoded => ({
             images: Array.from(document.images).map((i, k) => ({alt: i.alt, decoded: decoded[k],
                      width: i.naturalWidth, height: i.naturalHeight, shown: i.getBoundingClientRect().width})),
             figures: document.querySelectorAll('figure').length,
             height: document.documentElement.scrollHeight,
-            text: document.body.innerText}))""")["result"]["value"]
+            text: document.body.innerText}))""",
+    )["result"]["value"]
     return session, state
 
 
 def problems(tools: DevTools, session: str, state: dict, page: Path) -> dict[str, list]:
     """What makes a page fail: figures that did not decode, console errors, requests beyond itself."""
     errors = tools.session_events(session, "Runtime.exceptionThrown")
-    errors += [e for e in tools.session_events(session, "Runtime.consoleAPICalled") if e["params"]["type"] in ("error", "assert")]
+    errors += [
+        e
+        for e in tools.session_events(session, "Runtime.consoleAPICalled")
+        if e["params"]["type"] in ("error", "assert")
+    ]
     errors += [e for e in tools.session_events(session, "Log.entryAdded") if e["params"]["entry"]["level"] == "error"]
     requested = [e["params"]["request"]["url"] for e in tools.session_events(session, "Network.requestWillBeSent")]
     return {
-        "broken": [i for i in state["images"] if not (i["decoded"] and i["width"] > 0 and i["height"] > 0 and i["shown"] > 0)],
+        "broken": [
+            i for i in state["images"] if not (i["decoded"] and i["width"] > 0 and i["height"] > 0 and i["shown"] > 0)
+        ],
         "errors": errors,
         "requests": [u for u in requested if not (u == page.resolve().as_uri() or u.startswith("data:"))],
     }
@@ -158,8 +184,14 @@ def test_report_renders_in_chromium(chromium, report_dir):
     assert "3 of 39 trials" in state["text"]
     assert "Provenance" in state["text"] and "Leaderboard" in state["text"]
 
-    chromium.call("Emulation.setDeviceMetricsOverride", session, width=1280, height=min(state["height"], 16000),
-                  deviceScaleFactor=1, mobile=False)
+    chromium.call(
+        "Emulation.setDeviceMetricsOverride",
+        session,
+        width=1280,
+        height=min(state["height"], 16000),
+        deviceScaleFactor=1,
+        mobile=False,
+    )
     shot = chromium.call("Page.captureScreenshot", session, format="png", captureBeyondViewport=True)["data"]
     png = base64.b64decode(shot)
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 50_000  # a blank page compresses to a few kB
@@ -171,9 +203,12 @@ def test_the_checks_catch_a_broken_page(chromium, tmp_path):
     """A figure that does not decode, a console error and a request off the page are each reported
     (the request goes to a closed loopback port: nothing leaves the machine)."""
     page = tmp_path / "broken.html"
-    page.write_text('<!DOCTYPE html><html><body><figure><img src="data:image/svg+xml;base64,bm90IGFuIHN2Zw==" '
-                    'alt="bad"></figure><img src="http://127.0.0.1:9/x.png" alt="remote">'
-                    '<script>console.error("boom")</script></body></html>', encoding="utf-8")
+    page.write_text(
+        '<!DOCTYPE html><html><body><figure><img src="data:image/svg+xml;base64,bm90IGFuIHN2Zw==" '
+        'alt="bad"></figure><img src="http://127.0.0.1:9/x.png" alt="remote">'
+        '<script>console.error("boom")</script></body></html>',
+        encoding="utf-8",
+    )
     session, state = load_page(chromium, page)
     found = problems(chromium, session, state, page)
     assert {i["alt"] for i in found["broken"]} == {"bad", "remote"}

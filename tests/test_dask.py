@@ -20,13 +20,18 @@ from broadbench.store import ResultsStore
 @pytest.fixture(scope="module")
 def cluster():
     # Worker processes load the trials by path and import the plugin modules themselves.
-    with distributed.LocalCluster(processes=True, n_workers=2, threads_per_worker=1, host="127.0.0.1",
-                                  dashboard_address=None) as c:
+    with distributed.LocalCluster(
+        processes=True, n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None
+    ) as c:
         yield c
 
 
-GRIDS = {"lowpass_triad": {"tau": [0.0, 0.2, 0.5]}, "flaky": {"tau": [0.0, 0.2, 0.5]},
-         "kernelled": {"beta": [0.1, 0.2, 0.95]}, "madgwick": {"beta": [0.05, 0.12, 0.2]}}
+GRIDS = {
+    "lowpass_triad": {"tau": [0.0, 0.2, 0.5]},
+    "flaky": {"tau": [0.0, 0.2, 0.5]},
+    "kernelled": {"beta": [0.1, 0.2, 0.95]},
+    "madgwick": {"beta": [0.05, 0.12, 0.2]},
+}
 
 
 @pytest.mark.parametrize("algorithm", list(GRIDS))

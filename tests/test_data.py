@@ -41,14 +41,17 @@ def test_dataset_counts_each_trial_once(dataset):
     assert both[0].path().suffix == ".hdf5"
 
 
-@pytest.mark.parametrize("spec, expected", [
-    ("24-31", [24, 25, 26, 27, 28, 29, 30, 31]),
-    ("2", [2]),
-    ("02,5", [2, 5]),
-    ("*attached_magnet*", [32, 33, 34, 35, 36]),
-    ("group:tapping", [24, 25]),
-    ("07_undisturbed_fast_rotation_B", [7]),
-])
+@pytest.mark.parametrize(
+    "spec, expected",
+    [
+        ("24-31", [24, 25, 26, 27, 28, 29, 30, 31]),
+        ("2", [2]),
+        ("02,5", [2, 5]),
+        ("*attached_magnet*", [32, 33, 34, 35, 36]),
+        ("group:tapping", [24, 25]),
+        ("07_undisturbed_fast_rotation_B", [7]),
+    ],
+)
 def test_selection(dataset, spec, expected):
     assert [e.number for e in dataset.select(spec)] == expected
 
@@ -61,8 +64,10 @@ def test_selection_of_group_includes_missing_unless_present_only(dataset):
     assert [e.number for e in dataset.select("group:disturbed", present_only=True)] == list(range(24, 37))
 
 
-@pytest.mark.parametrize("spec, message", [("99", "no trial matches '99'"), ("group:nope", "unknown group 'nope'"),
-                                           ("bogus_name", "no trial matches")])
+@pytest.mark.parametrize(
+    "spec, message",
+    [("99", "no trial matches '99'"), ("group:nope", "unknown group 'nope'"), ("bogus_name", "no trial matches")],
+)
 def test_unknown_selection_is_an_error(dataset, spec, message):
     with pytest.raises(SelectionError, match=message):
         dataset.select(spec)
@@ -86,21 +91,28 @@ def test_flat_folder_layout(tmp_path, data_dir):
 
 # --- bad input: every case names the file and the field, and says what is wrong -----------------
 
+
 def _bad(tmp_path, **changes):
     fields = synthetic_fields()
     fields.update(changes)
     return write_broad_hdf5(tmp_path / "bad.hdf5", {k: v for k, v in fields.items() if v is not None})
 
 
-@pytest.mark.parametrize("changes, message", [
-    ({"imu_acc": None}, "field 'imu_acc' is missing"),
-    ({"imu_gyr": np.zeros((200, 2))}, r"field 'imu_gyr' has shape \(200, 2\), expected \(N, 3\)"),
-    ({"imu_mag": np.zeros((200, 3), dtype=np.int32)}, "field 'imu_mag' has dtype int32"),
-    ({"opt_pos": np.zeros((150, 3))}, "field 'opt_pos' has 150 samples, expected 200"),
-    ({"imu_gyr": np.where(np.arange(200)[:, None] == 7, np.nan, 0.0) * np.ones((1, 3))}, "'imu_gyr' has NaN/Inf at sample 7"),
-    ({"opt_quat": np.tile([2.0, 0, 0, 0], (200, 1))}, "'opt_quat' is not a unit quaternion at sample 0"),
-    ({"movement": np.full(200, 3)}, "'movement' has values other than 0/1"),
-])
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"imu_acc": None}, "field 'imu_acc' is missing"),
+        ({"imu_gyr": np.zeros((200, 2))}, r"field 'imu_gyr' has shape \(200, 2\), expected \(N, 3\)"),
+        ({"imu_mag": np.zeros((200, 3), dtype=np.int32)}, "field 'imu_mag' has dtype int32"),
+        ({"opt_pos": np.zeros((150, 3))}, "field 'opt_pos' has 150 samples, expected 200"),
+        (
+            {"imu_gyr": np.where(np.arange(200)[:, None] == 7, np.nan, 0.0) * np.ones((1, 3))},
+            "'imu_gyr' has NaN/Inf at sample 7",
+        ),
+        ({"opt_quat": np.tile([2.0, 0, 0, 0], (200, 1))}, "'opt_quat' is not a unit quaternion at sample 0"),
+        ({"movement": np.full(200, 3)}, "'movement' has values other than 0/1"),
+    ],
+)
 def test_bad_trial_fields(tmp_path, changes, message):
     path = _bad(tmp_path, **changes)
     with pytest.raises(DataError, match=message) as info:

@@ -35,10 +35,12 @@ def test_frame_conversions_map_axes_correctly():
     from broadbench.frames import _TO_ENU
 
     east, north, up = np.eye(3)
-    np.testing.assert_allclose(quat_rotate(_TO_ENU[EarthFrame.NED], [[1, 0, 0], [0, 1, 0], [0, 0, 1]]),
-                               [north, east, -up], atol=1e-15)
-    np.testing.assert_allclose(quat_rotate(_TO_ENU[EarthFrame.NWU], [[1, 0, 0], [0, 1, 0], [0, 0, 1]]),
-                               [north, -east, up], atol=1e-15)
+    np.testing.assert_allclose(
+        quat_rotate(_TO_ENU[EarthFrame.NED], [[1, 0, 0], [0, 1, 0], [0, 0, 1]]), [north, east, -up], atol=1e-15
+    )
+    np.testing.assert_allclose(
+        quat_rotate(_TO_ENU[EarthFrame.NWU], [[1, 0, 0], [0, 1, 0], [0, 0, 1]]), [north, -east, up], atol=1e-15
+    )
 
 
 @pytest.mark.parametrize("frame", list(EarthFrame))
@@ -87,12 +89,15 @@ def test_cli_eval_estimates_json_contract(tmp_path, two_trials, capsys):
     assert doc["mean"]["total_rmse_deg"] < 1e-6
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda t: t.opt_quat[:-5], "has 53235 samples, the trial has 53240"),
-    (lambda t: np.zeros((t.n_samples, 3)), r"has shape \(53240, 3\)"),
-    (lambda t: np.full((t.n_samples, 4), np.nan), "NaN/Inf at sample 0"),
-    (lambda t: np.tile([2.0, 0, 0, 0], (t.n_samples, 1)), "not a unit quaternion"),
-])
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda t: t.opt_quat[:-5], "has 53235 samples, the trial has 53240"),
+        (lambda t: np.zeros((t.n_samples, 3)), r"has shape \(53240, 3\)"),
+        (lambda t: np.full((t.n_samples, 4), np.nan), "NaN/Inf at sample 0"),
+        (lambda t: np.tile([2.0, 0, 0, 0], (t.n_samples, 1)), "not a unit quaternion"),
+    ],
+)
 def test_cli_bad_estimates_one_line_exit_2(tmp_path, dataset, capsys, make, message):
     t = dataset.load("2")
     np.savez(tmp_path / "bad.npz", **{t.name: make(t)})
@@ -102,14 +107,17 @@ def test_cli_bad_estimates_one_line_exit_2(tmp_path, dataset, capsys, make, mess
     assert __import__("re").search(message, err)
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["eval", "nosuchalgo", "--trials", "2"], "unknown algorithm 'nosuchalgo'"),
-    (["eval", "strapdown", "--trials", "99"], "no trial matches '99'"),
-    (["eval", "strapdown", "--param", "beta=1", "--trials", "2"], "has no parameter 'beta'"),
-    (["eval", "strapdown", "--param", "beta", "--trials", "2"], "is not NAME=NUMBER"),
-    (["eval", "--estimates", "/nonexistent.npz"], "file not found"),
-    (["data", "info", "37"], None),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["eval", "nosuchalgo", "--trials", "2"], "unknown algorithm 'nosuchalgo'"),
+        (["eval", "strapdown", "--trials", "99"], "no trial matches '99'"),
+        (["eval", "strapdown", "--param", "beta=1", "--trials", "2"], "has no parameter 'beta'"),
+        (["eval", "strapdown", "--param", "beta", "--trials", "2"], "is not NAME=NUMBER"),
+        (["eval", "--estimates", "/nonexistent.npz"], "file not found"),
+        (["data", "info", "37"], None),
+    ],
+)
 def test_cli_bad_input(argv, message, capsys):
     rc = run(argv)
     err = capsys.readouterr().err
@@ -146,8 +154,16 @@ def test_triad_is_exact_for_noise_free_static_sensor():
     up_s = quat_rotate(quat_conj(q_true), [0, 0, 9.81])
     mag_s = quat_rotate(quat_conj(q_true), [0, 19.0, -45.0])  # field north and down, as in Berlin
     n = 5
-    t = Trial("s", 100.0, np.zeros((n, 3)), np.tile(up_s, (n, 1)), np.tile(mag_s, (n, 1)), np.tile(q_true, (n, 1)),
-              np.zeros((n, 3)), np.ones(n, bool))
+    t = Trial(
+        "s",
+        100.0,
+        np.zeros((n, 3)),
+        np.tile(up_s, (n, 1)),
+        np.tile(mag_s, (n, 1)),
+        np.tile(q_true, (n, 1)),
+        np.zeros((n, 3)),
+        np.ones(n, bool),
+    )
     est = get("triad").estimate(t)
     np.testing.assert_allclose(np.abs(np.sum(est * q_true, axis=1)), 1.0, atol=1e-12)
 

@@ -41,8 +41,15 @@ ISAS = [isa for isa in ("avx512", "avx2", "portable") if isa != "avx512" or _cor
 
 def head(trial, start, n):
     s = slice(start, start + n)
-    return replace(trial, gyr=trial.gyr[s], acc=trial.acc[s], mag=trial.mag[s], opt_quat=trial.opt_quat[s],
-                   opt_pos=trial.opt_pos[s], movement=trial.movement[s])
+    return replace(
+        trial,
+        gyr=trial.gyr[s],
+        acc=trial.acc[s],
+        mag=trial.mag[s],
+        opt_quat=trial.opt_quat[s],
+        opt_pos=trial.opt_pos[s],
+        movement=trial.movement[s],
+    )
 
 
 @pytest.fixture(scope="module")
@@ -111,14 +118,17 @@ def test_f32_and_f64_variants_are_close_but_not_equal(trial02):
 @pytest.fixture(scope="module")
 def short_trials(dataset):
     # Two trials of different lengths (the kernels schedule longest first), 6000 samples max.
-    return [head(dataset.load("02_undisturbed_slow_rotation_B"), 10000, 6000),
-            head(dataset.load("32_disturbed_attached_magnet_1cm"), 9000, 4000)]
+    return [
+        head(dataset.load("02_undisturbed_slow_rotation_B"), 10000, 6000),
+        head(dataset.load("32_disturbed_attached_magnet_1cm"), 9000, 4000),
+    ]
 
 
 MADGWICK_SETTINGS = [{"beta": b} for b in np.linspace(0.0, 0.5, 37)]  # not a multiple of any lane width
 MAHONY_SETTINGS = [{"Kp": kp, "Ki": ki} for kp in (0.0, 0.4, 1.9) for ki in (0.0, 0.0005, 0.003, 0.02)]
-VARIANTS = [("madgwick", madgwick_grid, MADGWICK_SETTINGS, v) for v in ("xio", "fixed", "fixed64")] + \
-           [("mahony", mahony_grid, MAHONY_SETTINGS, v) for v in ("xio", "f64")]
+VARIANTS = [("madgwick", madgwick_grid, MADGWICK_SETTINGS, v) for v in ("xio", "fixed", "fixed64")] + [
+    ("mahony", mahony_grid, MAHONY_SETTINGS, v) for v in ("xio", "f64")
+]
 
 
 @pytest.mark.parametrize("name, kernel, settings, variant", VARIANTS)
@@ -140,8 +150,9 @@ def test_fused_kernel_equals_trajectory_and_numpy_metric(short_trials, name, ker
             q = algo.estimate(t, variant, **settings[i])
             use = t.movement & np.isfinite(t.opt_quat).all(axis=1)
             e = error_angles_numpy(q[use], t.opt_quat[use])
-            np.testing.assert_allclose(fused[i, j], np.rad2deg(np.sqrt(np.mean(e**2, axis=0))),
-                                       rtol=F32_METRIC["rtol"], atol=1e-6)
+            np.testing.assert_allclose(
+                fused[i, j], np.rad2deg(np.sqrt(np.mean(e**2, axis=0))), rtol=F32_METRIC["rtol"], atol=1e-6
+            )
 
 
 def test_evaluate_grid_mahony_product_order(short_trials):
@@ -184,10 +195,14 @@ def test_one_sample_trial(trial02):
 
 def test_non_contiguous_arrays_give_the_same_result(motion):
     t = motion["9D"]
-    strided = replace(t, gyr=np.asfortranarray(t.gyr), acc=np.repeat(t.acc, 2, axis=0)[::2], mag=t.mag.astype(np.float32))
+    strided = replace(
+        t, gyr=np.asfortranarray(t.gyr), acc=np.repeat(t.acc, 2, axis=0)[::2], mag=t.mag.astype(np.float32)
+    )
     assert not strided.gyr.flags.c_contiguous and not strided.acc.flags.c_contiguous
-    np.testing.assert_array_equal(get("madgwick").estimate(strided, beta=0.1),
-                                  get("madgwick").estimate(replace(t, mag=t.mag.astype(np.float32).astype(float)), beta=0.1))
+    np.testing.assert_array_equal(
+        get("madgwick").estimate(strided, beta=0.1),
+        get("madgwick").estimate(replace(t, mag=t.mag.astype(np.float32).astype(float)), beta=0.1),
+    )
     g = madgwick_grid([strided], "xio", [{"beta": 0.1}])
     assert np.isfinite(g).all()
 

@@ -22,19 +22,36 @@ from broadbench.frames import quat_conj, quat_rotate
 from broadbench.metrics import error_angles_numpy, trial_rmse
 
 GUO_SETTING = {"sigma_gyr": 0.02, "sigma_acc": 0.05, "sigma_mag": 0.2}
-LIG_SETTING = {"c_a": 0.7, "c_b": 0.995, "sigma_gyr": 0.01, "sigma_acc": 0.3, "sigma_mag": 1.0,
-               "sigma_lin": 0.4, "sigma_dist": 0.3}
+LIG_SETTING = {
+    "c_a": 0.7,
+    "c_b": 0.995,
+    "sigma_gyr": 0.01,
+    "sigma_acc": 0.3,
+    "sigma_mag": 1.0,
+    "sigma_lin": 0.4,
+    "sigma_dist": 0.3,
+}
 
 
 def head(trial, n):
-    return replace(trial, gyr=trial.gyr[:n], acc=trial.acc[:n], mag=trial.mag[:n], opt_quat=trial.opt_quat[:n],
-                   opt_pos=trial.opt_pos[:n], movement=trial.movement[:n])
+    return replace(
+        trial,
+        gyr=trial.gyr[:n],
+        acc=trial.acc[:n],
+        mag=trial.mag[:n],
+        opt_quat=trial.opt_quat[:n],
+        opt_pos=trial.opt_pos[:n],
+        movement=trial.movement[:n],
+    )
 
 
 @pytest.fixture(scope="module")
 def slices(dataset):
     # A slow rotation and a magnet trial (disturbed field), 2500 samples each (~9 s).
-    return [head(dataset.load(name), 2500) for name in ("02_undisturbed_slow_rotation_B", "32_disturbed_attached_magnet_1cm")]
+    return [
+        head(dataset.load(name), 2500)
+        for name in ("02_undisturbed_slow_rotation_B", "32_disturbed_attached_magnet_1cm")
+    ]
 
 
 def test_guo_equals_numpy_reference(slices):
@@ -66,8 +83,9 @@ def test_grid_kernels_give_the_same_numbers_on_one_thread(slices):
 
     for kernel, setting, order in ((_core.guo_grid, GUO_SETTING, GUO_ORDER), (_core.lig_grid, LIG_SETTING, LIG_ORDER)):
         settings_array = np.array([[setting[n] for n in order]])
-        np.testing.assert_array_equal(kernel(kernel_trials(slices), settings_array, threads=1),
-                                      kernel(kernel_trials(slices), settings_array))
+        np.testing.assert_array_equal(
+            kernel(kernel_trials(slices), settings_array, threads=1), kernel(kernel_trials(slices), settings_array)
+        )
 
 
 def test_lig_depends_only_on_noise_ratios(slices):
@@ -75,8 +93,9 @@ def test_lig_depends_only_on_noise_ratios(slices):
     scaled = {k: v * 7.0 if k.startswith("sigma") else v for k, v in LIG_SETTING.items()}
     grid = evaluate_grid(slices, "lig", [LIG_SETTING, scaled])
     np.testing.assert_allclose(grid.rmse_deg[0], grid.rmse_deg[1], atol=1e-8)
-    assert not np.allclose(evaluate_grid(slices, "lig", [{**LIG_SETTING, "sigma_acc": 3.0}]).rmse_deg[0],
-                           grid.rmse_deg[0], atol=1e-3)  # while a single σ does matter
+    assert not np.allclose(
+        evaluate_grid(slices, "lig", [{**LIG_SETTING, "sigma_acc": 3.0}]).rmse_deg[0], grid.rmse_deg[0], atol=1e-3
+    )  # while a single σ does matter
 
 
 @pytest.mark.parametrize("name, setting", [("guo", GUO_SETTING), ("lig", LIG_SETTING)])
@@ -87,8 +106,11 @@ def test_real_trial_output_is_unit_and_plausible(trial02, name, setting):
     assert r.total < 6.0 and r.inclination < 4.0, r  # slow rotation, undisturbed: a few degrees at most
 
 
-unit_quats = st.lists(st.floats(-1, 1, allow_nan=False), min_size=4, max_size=4).filter(
-    lambda v: np.linalg.norm(v) > 0.1).map(lambda v: np.asarray(v) / np.linalg.norm(v))
+unit_quats = (
+    st.lists(st.floats(-1, 1, allow_nan=False), min_size=4, max_size=4)
+    .filter(lambda v: np.linalg.norm(v) > 0.1)
+    .map(lambda v: np.asarray(v) / np.linalg.norm(v))
+)
 
 
 @settings(max_examples=200, deadline=None)
@@ -138,8 +160,14 @@ def test_present_trials_reproduce_the_papers_ordering(dataset):
     from broadbench.evaluation import evaluate_algorithm
 
     trials = dataset.trials(None)
-    total = {name: evaluate_algorithm(trials, name, variant, **p).mean.total for name, variant, p in [
-        ("lig", None, {}), ("guo", None, {}), ("madgwick", "xio", {"beta": 0.12}),
-        ("mahony", "xio", {"Kp": 0.74, "Ki": 0.0012})]}
+    total = {
+        name: evaluate_algorithm(trials, name, variant, **p).mean.total
+        for name, variant, p in [
+            ("lig", None, {}),
+            ("guo", None, {}),
+            ("madgwick", "xio", {"beta": 0.12}),
+            ("mahony", "xio", {"Kp": 0.74, "Ki": 0.0012}),
+        ]
+    }
     assert total["lig"] < total["madgwick"] - 0.5, total
     assert abs(total["guo"] - total["mahony"]) < 1.5, total

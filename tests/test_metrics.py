@@ -20,8 +20,11 @@ from broadbench.metrics import Metric, error_angles, trial_rmse
 IMPLS = ["rust", "numpy"]
 TOL = 1e-6
 
-unit_quats = arrays(np.float64, (8, 4), elements=st.floats(-1, 1, allow_nan=False)).filter(
-    lambda a: (np.linalg.norm(a, axis=1) > 1e-3).all()).map(lambda a: a / np.linalg.norm(a, axis=1, keepdims=True))
+unit_quats = (
+    arrays(np.float64, (8, 4), elements=st.floats(-1, 1, allow_nan=False))
+    .filter(lambda a: (np.linalg.norm(a, axis=1) > 1e-3).all())
+    .map(lambda a: a / np.linalg.norm(a, axis=1, keepdims=True))
+)
 angles = st.floats(0.0, np.pi - 1e-6)
 
 

@@ -73,14 +73,18 @@ def test_version_follows_the_source(plugin_dir):
 
 
 def test_decorator_registers_with_param_spec(plugin_dir, trial02):
-    write_module(plugin_dir, "deco_plugin", """
+    write_module(
+        plugin_dir,
+        "deco_plugin",
+        """
         from broadbench.algorithms import Param, algorithm
         from broadbench.algorithms.baselines import triad
 
         @algorithm("deco-triad", params=[Param("tau", 0.5, "s", (0.01, 10.0), "log")], version="7")
         def estimate(trial, *, tau):
             return triad(trial, "default", {})
-    """)
+    """,
+    )
     import deco_plugin  # noqa: F401  (registers)
 
     algo = get("deco-triad")
@@ -92,7 +96,10 @@ def test_decorator_registers_with_param_spec(plugin_dir, trial02):
 
 
 def test_update_class_plugin_runs_sample_by_sample(plugin_dir, trial02):
-    write_module(plugin_dir, "class_plugin", """
+    write_module(
+        plugin_dir,
+        "class_plugin",
+        """
         import numpy as np
 
         class Integrator:
@@ -108,7 +115,8 @@ def test_update_class_plugin_runs_sample_by_sample(plugin_dir, trial02):
                                    a[0]*b[2]-a[1]*b[3]+a[2]*b[0]+a[3]*b[1], a[0]*b[3]+a[1]*b[2]-a[2]*b[1]+a[3]*b[0]])
                 self.q /= np.linalg.norm(self.q)
                 return self.q
-    """)
+    """,
+    )
     algo = get("class_plugin:Integrator")
     assert algo.slow and [p.name for p in algo.params] == ["gain"]
     short = _head(trial02, 300)
@@ -121,22 +129,36 @@ def test_update_class_plugin_runs_sample_by_sample(plugin_dir, trial02):
 def _head(trial, n):
     from dataclasses import replace
 
-    return replace(trial, gyr=trial.gyr[:n], acc=trial.acc[:n], mag=trial.mag[:n], opt_quat=trial.opt_quat[:n],
-                   opt_pos=trial.opt_pos[:n], movement=trial.movement[:n])
+    return replace(
+        trial,
+        gyr=trial.gyr[:n],
+        acc=trial.acc[:n],
+        mag=trial.mag[:n],
+        opt_quat=trial.opt_quat[:n],
+        opt_pos=trial.opt_pos[:n],
+        movement=trial.movement[:n],
+    )
 
 
-@pytest.mark.parametrize("body, message", [
-    ("return np.zeros((len(trial.gyr), 3))", r"shape \(\d+, 3\), expected"),
-    ("q = np.tile([1.0, 0, 0, 0], (len(trial.gyr), 1)); q[7] = np.nan; return q", "NaN/Inf at sample 7"),
-    ("return np.tile([2.0, 0, 0, 0], (len(trial.gyr), 1))", "not a unit quaternion"),
-    ("return np.tile([1.0, 0, 0, 0], (len(trial.gyr) - 1, 1))", "samples, the trial has"),
-])
+@pytest.mark.parametrize(
+    "body, message",
+    [
+        ("return np.zeros((len(trial.gyr), 3))", r"shape \(\d+, 3\), expected"),
+        ("q = np.tile([1.0, 0, 0, 0], (len(trial.gyr), 1)); q[7] = np.nan; return q", "NaN/Inf at sample 7"),
+        ("return np.tile([2.0, 0, 0, 0], (len(trial.gyr), 1))", "not a unit quaternion"),
+        ("return np.tile([1.0, 0, 0, 0], (len(trial.gyr) - 1, 1))", "samples, the trial has"),
+    ],
+)
 def test_bad_output_is_a_clear_error(plugin_dir, trial02, body, message):
-    write_module(plugin_dir, "bad_plugin", f"""
+    write_module(
+        plugin_dir,
+        "bad_plugin",
+        f"""
         import numpy as np
         def estimate(trial):
             {body}
-    """)
+    """,
+    )
     with pytest.raises(DataError, match=message) as e:
         get("bad_plugin:estimate").estimate(trial02)
     assert "algorithm bad_plugin:estimate" in str(e.value) and "\n" not in str(e.value)
@@ -155,8 +177,12 @@ def test_positional_defaults_are_parameters_and_param_specs_are_checked(plugin_d
 
 def test_bad_references_are_one_line_errors(plugin_dir):
     write_module(plugin_dir, "nodefault_plugin", "def estimate(trial, *, p):\n    pass\n")
-    cases = [("no_such_module_xyz:estimate", "cannot be imported"), ("nodefault_plugin:missing", "no attribute"),
-             ("nodefault_plugin:estimate", "parameter 'p' has no default"), ("nonsense", "unknown algorithm")]
+    cases = [
+        ("no_such_module_xyz:estimate", "cannot be imported"),
+        ("nodefault_plugin:missing", "no attribute"),
+        ("nodefault_plugin:estimate", "parameter 'p' has no default"),
+        ("nonsense", "unknown algorithm"),
+    ]
     for ref, message in cases:
         with pytest.raises(SelectionError, match=message):
             get(ref)
@@ -164,10 +190,11 @@ def test_bad_references_are_one_line_errors(plugin_dir):
 
 def test_entry_points_load_and_broken_ones_are_reported(plugin_dir, monkeypatch, trial02):
     write_module(plugin_dir, "ep_plugin", SCALED)
-    eps = [importlib.metadata.EntryPoint("ep-triad", "ep_plugin:estimate", "broadbench.algorithms"),
-           importlib.metadata.EntryPoint("ep-broken", "ep_missing_module:estimate", "broadbench.algorithms")]
-    monkeypatch.setattr(importlib.metadata, "entry_points",
-                        lambda group=None: [e for e in eps if e.group == group])
+    eps = [
+        importlib.metadata.EntryPoint("ep-triad", "ep_plugin:estimate", "broadbench.algorithms"),
+        importlib.metadata.EntryPoint("ep-broken", "ep_missing_module:estimate", "broadbench.algorithms"),
+    ]
+    monkeypatch.setattr(importlib.metadata, "entry_points", lambda group=None: [e for e in eps if e.group == group])
     monkeypatch.setattr(registry, "_entry_points_loaded", False)
     monkeypatch.setattr(registry, "_BROKEN", {})
     assert "ep-triad" in registry.algorithm_names()
@@ -182,7 +209,7 @@ def test_entry_points_load_and_broken_ones_are_reported(plugin_dir, monkeypatch,
 def readme_example() -> tuple[str, str]:
     """The plugin module and the shell commands of the README section "Algorithm zoo & plugins"."""
     text = README.read_text()
-    section = text[text.index("## Algorithm zoo & plugins"):]
+    section = text[text.index("## Algorithm zoo & plugins") :]
     code = re.search(r"```python\n# mymodule\.py\n(.*?)```", section, re.S).group(1)
     shell = re.search(r"```sh\n(.*?)```", section, re.S).group(1)
     return code, shell

@@ -25,7 +25,7 @@ def synthetic_gyr(rate: float, segments: list[tuple[float, float]], total_s: flo
     rng = np.random.default_rng(0)
     gyr = rng.normal(scale=np.deg2rad(0.1), size=(int(total_s * rate), 3))
     for a, b in segments:
-        gyr[int(a * rate): int(b * rate), 2] += np.deg2rad(60.0)
+        gyr[int(a * rate) : int(b * rate), 2] += np.deg2rad(60.0)
     return gyr
 
 

@@ -22,8 +22,11 @@ def test_build_from_raw_recordings(dataset, tmp_path):
     write_h5(tmp_path / "align_imu.h5", imu)
     scipy.io.savemat(tmp_path / "align_omc.mat", omc)
 
-    config = {"alignment": {"imu": "align_imu.h5", "omc": "align_omc.mat"},
-              "groups": [{"name": "rotation", "level": 1, "category": "motion"}], "trials": []}
+    config = {
+        "alignment": {"imu": "align_imu.h5", "omc": "align_omc.mat"},
+        "groups": [{"name": "rotation", "level": 1, "category": "motion"}],
+        "trials": [],
+    }
     truth = {}
     for number, offset, drift in (("03", -1.2, -80.0), ("10", 1.6, 250.0)):
         trial = dataset.trials(number)[0]
@@ -31,8 +34,15 @@ def test_build_from_raw_recordings(dataset, tmp_path):
         imu, omc, u = raw_recordings(trial, frames, offset, drift, crop)
         np.savez(tmp_path / f"{number}_imu.npz", **imu)
         write_h5(tmp_path / f"{number}_omc.h5", omc)
-        config["trials"].append({"name": f"{number}_mine", "description": trial.description, "imu": f"{number}_imu.npz",
-                                 "omc": f"{number}_omc.h5", "groups": ["rotation"] if number == "03" else ["translation"]})
+        config["trials"].append(
+            {
+                "name": f"{number}_mine",
+                "description": trial.description,
+                "imu": f"{number}_imu.npz",
+                "omc": f"{number}_omc.h5",
+                "groups": ["rotation"] if number == "03" else ["translation"],
+            }
+        )
         truth[f"{number}_mine"] = u
     (tmp_path / "build.json").write_text(json.dumps(config))
 

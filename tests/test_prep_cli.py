@@ -29,9 +29,15 @@ def raw(dataset, tmp_path_factory):
     imu, omc, u = raw_recordings(dataset.trials("02")[0], frames, -0.8, 150.0)
     trial = dataset.trials("10")[0]
     imu10, omc10, _ = raw_recordings(trial, frames, 1.1, -60.0, slice(0, int(100 * trial.rate)))
-    return {"dir": d, "frames": frames, "u": u,
-            "align_imu": save_npz(d / "a_imu.npz", imu), "align_omc": save_npz(d / "a_omc.npz", omc),
-            "imu": save_npz(d / "t_imu.npz", imu10), "omc": save_npz(d / "t_omc.npz", omc10)}
+    return {
+        "dir": d,
+        "frames": frames,
+        "u": u,
+        "align_imu": save_npz(d / "a_imu.npz", imu),
+        "align_omc": save_npz(d / "a_omc.npz", omc),
+        "imu": save_npz(d / "t_imu.npz", imu10),
+        "omc": save_npz(d / "t_omc.npz", omc10),
+    }
 
 
 def json_out(capsys, argv):
@@ -57,8 +63,12 @@ def test_sync_align_annotate_build_and_check(raw, capsys):
     n = json_out(capsys, ["prep", "annotate", str(d / "synced.hdf5"), "--json"])
     assert n["source"] == "auto" and n["agreement_with_file"] == 1.0 and len(n["intervals"]) == 1
 
-    config = {"alignment": "alignment.json", "trials": [
-        {"name": "10_mine", "imu": raw["imu"], "omc": raw["omc"], "groups": ["translation"], "description": "mine"}]}
+    config = {
+        "alignment": "alignment.json",
+        "trials": [
+            {"name": "10_mine", "imu": raw["imu"], "omc": raw["omc"], "groups": ["translation"], "description": "mine"}
+        ],
+    }
     (d / "build.json").write_text(json.dumps(config))
     b = json_out(capsys, ["prep", "build", str(d / "build.json"), "-o", str(d / "out"), "--format", "hdf5", "--json"])
     assert [t["name"] for t in b["trials"]] == ["10_mine"] and list(b["files"]) == ["hdf5"]
@@ -66,7 +76,9 @@ def test_sync_align_annotate_build_and_check(raw, capsys):
 
     c = json_out(capsys, ["data", "check", "--data", str(d / "out"), "--json"])
     assert c["n_trials"] == 1 and c["trials"][0]["name"] == "10_mine"
-    assert {"clipped_samples", "repeated", "omc_spikes", "gaps", "gyr_bias_dps", "gyr_noise_dps", "verdict"} <= set(c["trials"][0])
+    assert {"clipped_samples", "repeated", "omc_spikes", "gaps", "gyr_bias_dps", "gyr_noise_dps", "verdict"} <= set(
+        c["trials"][0]
+    )
     st = json_out(capsys, ["data", "stats", "10_mine", "--data", str(d / "out"), "--json"])
     assert {"gyr_rms_dps", "gyr_p99_dps", "acc_rms", "acc_p99"} <= set(st["trials"][0])
 
@@ -78,10 +90,13 @@ def test_check_and_stats_on_broad(capsys):
     assert "2 of 39 trials" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize(("argv", "message"), [
-    (["prep", "sync", "nosuch_imu.h5", "nosuch_omc.h5"], "nosuch_imu.h5: file not found"),
-    (["prep", "build", "nosuch.json", "-o", "x"], "nosuch.json: cannot read the build configuration"),
-])
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["prep", "sync", "nosuch_imu.h5", "nosuch_omc.h5"], "nosuch_imu.h5: file not found"),
+        (["prep", "build", "nosuch.json", "-o", "x"], "nosuch.json: cannot read the build configuration"),
+    ],
+)
 def test_bad_input_is_one_line_exit_2(argv, message, capsys):
     assert run(argv) == 2
     err = capsys.readouterr().err.strip()
@@ -90,6 +105,8 @@ def test_bad_input_is_one_line_exit_2(argv, message, capsys):
 
 def test_missing_raw_field_names_file_and_field(tmp_path, capsys):
     save_npz(tmp_path / "imu.npz", {"imu_gyr": np.zeros((10, 3)), "imu_acc": np.zeros((10, 3)), "sampling_rate": 100.0})
-    save_npz(tmp_path / "omc.npz", {"opt_quat": np.zeros((10, 4)), "opt_pos": np.zeros((10, 3)), "sampling_rate": 100.0})
+    save_npz(
+        tmp_path / "omc.npz", {"opt_quat": np.zeros((10, 4)), "opt_pos": np.zeros((10, 3)), "sampling_rate": 100.0}
+    )
     assert run(["prep", "sync", str(tmp_path / "imu.npz"), str(tmp_path / "omc.npz")]) == 2
     assert "imu.npz: field 'imu_mag' is missing" in capsys.readouterr().err

@@ -19,15 +19,22 @@ def section() -> str:
     text = README.read_text(encoding="utf-8")
     start = text.index("## Build your own benchmark")
     end = text.find("\n## ", start + 1)
-    return text[start: end if end > 0 else None]
+    return text[start : end if end > 0 else None]
 
 
 def test_python_example_runs(dataset, capsys):
     code = re.search(r"```python\n(.*?)```", section(), re.S).group(1)
     trial = dataset.trials("02")[0]
     imu, omc, u = raw_recordings(trial, random_frames(np.random.default_rng(3)), 0.4, 90.0)
-    ns = {"gyr": imu["imu_gyr"], "acc": imu["imu_acc"], "mag": imu["imu_mag"], "imu_rate": trial.rate,
-          "omc_quat": omc["opt_quat"], "omc_pos": omc["opt_pos"], "omc_rate": OMC_RATE}
+    ns = {
+        "gyr": imu["imu_gyr"],
+        "acc": imu["imu_acc"],
+        "mag": imu["imu_mag"],
+        "imu_rate": trial.rate,
+        "omc_quat": omc["opt_quat"],
+        "omc_pos": omc["opt_pos"],
+        "omc_rate": OMC_RATE,
+    }
     exec(compile(code, "README.md", "exec"), ns)
     printed = re.search(r"offset (\S+) s, drift (\S+) ppm", capsys.readouterr().out)
     assert abs(float(printed[1]) - 0.4) < 1e-3 and abs(float(printed[2]) - 90.0) < 5.0
@@ -46,8 +53,14 @@ def test_shell_commands_run(dataset, tmp_path, monkeypatch, capsys):
     np.savez(tmp_path / "t_imu.npz", **imu)
     np.savez(tmp_path / "t_omc.npz", **omc)
     (tmp_path / "motion.csv").write_text("start_s,end_s\n40,150\n")
-    (tmp_path / "build.json").write_text(json.dumps({"alignment": "alignment.json", "trials": [
-        {"name": "11_mine", "imu": "t_imu.npz", "omc": "t_omc.npz", "groups": ["translation"]}]}))
+    (tmp_path / "build.json").write_text(
+        json.dumps(
+            {
+                "alignment": "alignment.json",
+                "trials": [{"name": "11_mine", "imu": "t_imu.npz", "omc": "t_omc.npz", "groups": ["translation"]}],
+            }
+        )
+    )
     monkeypatch.chdir(tmp_path)
     shell = re.search(r"```sh\n(.*?)```", section(), re.S).group(1)
     commands = [shlex.split(line.split("#")[0]) for line in shell.strip().splitlines()]

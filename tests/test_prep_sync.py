@@ -56,7 +56,7 @@ def test_resample_marks_samples_outside_the_omc_recording_nan(dataset):
     start = int(1.5 * u.imu_rate)
     finite, ref_finite = np.isfinite(quat).all(axis=1), np.isfinite(u.reference).all(axis=1)
     assert not finite[: start - 1].any()
-    assert finite[start + 1:].mean() > ref_finite[start + 1:].mean() - 0.01
+    assert finite[start + 1 :].mean() > ref_finite[start + 1 :].mean() - 0.01
 
 
 def test_sync_rejects_bad_shapes():

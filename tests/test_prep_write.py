@@ -15,9 +15,18 @@ from broadbench.prep import TrialRecord, write_dataset, write_trial
 
 def record_of(trial, n: int = 3000) -> TrialRecord:
     s = slice(0, n)
-    return TrialRecord(trial.name, trial.rate, trial.gyr[s], trial.acc[s], trial.mag[s], trial.opt_quat[s],
-                       trial.opt_pos[s], trial.movement[s], description=trial.description,
-                       groups=tuple(g for g in trial.groups if g != "all_trials"))
+    return TrialRecord(
+        trial.name,
+        trial.rate,
+        trial.gyr[s],
+        trial.acc[s],
+        trial.mag[s],
+        trial.opt_quat[s],
+        trial.opt_pos[s],
+        trial.movement[s],
+        description=trial.description,
+        groups=tuple(g for g in trial.groups if g != "all_trials"),
+    )
 
 
 def test_written_dataset_loads_like_broad(dataset, tmp_path):

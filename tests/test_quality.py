@@ -44,12 +44,12 @@ def test_injected_artifacts_are_found_exactly(clean):
     i_spikes = [int(0.3 * n), int(0.5 * n), int(0.8 * n)]
     assert moving[i_rep]  # repeats count while turning; spikes anywhere
 
-    a["gyr"][i_clip: i_clip + 40, 1] = np.deg2rad(2000.0)  # clipped at the ±2000 °/s range
-    a["gyr"][i_rep + 1: i_rep + 11] = a["gyr"][i_rep]  # 10 repeated packets
-    a["acc"][i_rep + 1: i_rep + 11] = a["acc"][i_rep]
+    a["gyr"][i_clip : i_clip + 40, 1] = np.deg2rad(2000.0)  # clipped at the ±2000 °/s range
+    a["gyr"][i_rep + 1 : i_rep + 11] = a["gyr"][i_rep]  # 10 repeated packets
+    a["acc"][i_rep + 1 : i_rep + 11] = a["acc"][i_rep]
     for i in i_spikes:  # single-sample 5° jumps of the optical orientation
         a["opt_quat"][i] = quat_mul(a["opt_quat"][i], quat_from_axis_angle([1, 0, 0], np.deg2rad(5)))
-    a["opt_quat"][i_gap: i_gap + 400] = np.nan  # a 1.4 s tracking gap
+    a["opt_quat"][i_gap : i_gap + 400] = np.nan  # a 1.4 s tracking gap
 
     q = run(rate, a)
     assert q.clipped_samples == 40 and q.clipped_segments == 1
@@ -80,7 +80,9 @@ def test_spike_threshold_is_respected(clean):
     a["opt_quat"][i] = quat_mul(a["opt_quat"][i], quat_from_axis_angle([0, 1, 0], np.deg2rad(2.5)))
     assert check_arrays("x", rate, *(a[k] for k in ("gyr", "acc", "mag", "opt_quat", "movement"))).omc_spikes == 1
     loose = Limits(spike_deg=5.0)
-    assert check_arrays("x", rate, *(a[k] for k in ("gyr", "acc", "mag", "opt_quat", "movement")), loose).omc_spikes == 0
+    assert (
+        check_arrays("x", rate, *(a[k] for k in ("gyr", "acc", "mag", "opt_quat", "movement")), loose).omc_spikes == 0
+    )
 
 
 def test_held_packets_in_broad_match_a_plain_loop(dataset):
@@ -105,7 +107,11 @@ def test_held_packets_in_broad_match_a_plain_loop(dataset):
 
 
 # Paper Section 4.1: noise std per axis (x, y, z) of gyroscope (°/s), accelerometer, magnetometer.
-PAPER_NOISE = {"gyr_noise_dps": [0.10, 0.09, 0.12], "acc_noise": [0.044, 0.050, 0.074], "mag_noise_ut": [0.71, 0.70, 0.68]}
+PAPER_NOISE = {
+    "gyr_noise_dps": [0.10, 0.09, 0.12],
+    "acc_noise": [0.044, 0.050, 0.074],
+    "mag_noise_ut": [0.71, 0.70, 0.68],
+}
 
 
 @pytest.mark.parametrize("number", ["02", "07", "16"])

@@ -50,8 +50,9 @@ def scratch(tmp_path, dataset):
     folder.mkdir()
     undo = quat_conj(quat_mul(quat_from_axis_angle([0, 0, 1], np.deg2rad(90)), _TO_ENU[EarthFrame.NED]))
     for t in trials:
-        np.savetxt(folder / f"{t.name}.csv", quat_mul(undo, _filled(t.opt_quat)), delimiter=",",
-                   header="w,x,y,z", comments="")
+        np.savetxt(
+            folder / f"{t.name}.csv", quat_mul(undo, _filled(t.opt_quat)), delimiter=",", header="w,x,y,z", comments=""
+        )
     here = os.getcwd()
     os.chdir(tmp_path)
     yield tmp_path

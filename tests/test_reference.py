@@ -56,14 +56,20 @@ def test_tagp_setting_matches_published_rmse_per_trial(reference, trials, grid):
 
 
 def test_minimum_over_beta_grid_matches_published_per_trial(reference, trials, grid):
-    np.testing.assert_allclose(grid.rmse_deg.min(axis=0), _ref(reference, trials, "minimum_value"), rtol=0, atol=TOL_DEG)
+    np.testing.assert_allclose(
+        grid.rmse_deg.min(axis=0), _ref(reference, trials, "minimum_value"), rtol=0, atol=TOL_DEG
+    )
 
 
 def test_trajectory_path_matches_published_rmse(reference, trials):
     # estimate() → (N, 4) ENU → the foundation's metric: the path `broadbench eval` takes.
     algo = get("madgwick")
-    got = np.array([list(trial_rmse(algo.estimate(t, "xio", beta=0.12), t.opt_quat, t.movement).as_dict().values())
-                    for t in trials])
+    got = np.array(
+        [
+            list(trial_rmse(algo.estimate(t, "xio", beta=0.12), t.opt_quat, t.movement).as_dict().values())
+            for t in trials
+        ]
+    )
     np.testing.assert_allclose(got, _ref(reference, trials, "tagp_parameters"), rtol=0, atol=TOL_DEG)
 
 

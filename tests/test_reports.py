@@ -52,6 +52,7 @@ def bars(ax):
 
 # --- every plot function takes an Axes and returns it -----------------------------------------------------
 
+
 def test_plot_functions_return_the_axes_they_were_given(results, palette, trial02):
     one, two, _ = results
     angles = error_angles(trial02.opt_quat[::-1].copy(), trial02.opt_quat)
@@ -64,8 +65,15 @@ def test_plot_functions_return_the_axes_they_were_given(results, palette, trial0
         lambda ax: F.plot_tagp(ax, results, palette),
         lambda ax: F.plot_generalization(ax, results, palette),
         lambda ax: F.plot_motion_characteristics(ax, chars),
-        lambda ax: F.plot_error_timeseries(ax, np.arange(len(angles)) / trial02.rate, np.rad2deg(angles[:, 0]),
-                                           trial02.movement, trial02.rate, Metric.TOTAL, "#000000"),
+        lambda ax: F.plot_error_timeseries(
+            ax,
+            np.arange(len(angles)) / trial02.rate,
+            np.rad2deg(angles[:, 0]),
+            trial02.movement,
+            trial02.rate,
+            Metric.TOTAL,
+            "#000000",
+        ),
     ]
     for call in calls:
         ax = new_axes()
@@ -74,6 +82,7 @@ def test_plot_functions_return_the_axes_they_were_given(results, palette, trial0
 
 
 # --- Figure 8 ---------------------------------------------------------------------------------------------
+
 
 def test_parameter_curve_draws_the_mean_over_trials_and_marks_each_optimum(results, palette):
     one = results[0]
@@ -119,6 +128,7 @@ def test_parameter_axis_is_logarithmic_for_log_scale_parameters():
 
 # --- Figure 9 ---------------------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("metric", METRICS)
 def test_group_bars_are_the_tagp_values_and_dots_the_per_trial_optima(results, palette, metric):
     ax = F.plot_group_errors(new_axes(), results, metric, palette)
@@ -126,7 +136,7 @@ def test_group_bars_are_the_tagp_values_and_dots_the_per_trial_optima(results, p
     drawn = bars(ax)
     assert len(drawn) == len(names) * len(results)
     for j, r in enumerate(results):
-        widths = [b.get_width() for b in drawn[j * len(names):(j + 1) * len(names)]]
+        widths = [b.get_width() for b in drawn[j * len(names) : (j + 1) * len(names)]]
         expected = [r.summary["groups"][g]["tagp"][metric.key] for g in names]
         for w, e in zip(widths, expected):
             assert (np.isnan(w) and e is None) or w == pytest.approx(e, rel=1e-12)
@@ -149,17 +159,27 @@ def test_group_difference_is_a_minus_b(results):
             if a.summary["groups"][g]["n_trials"] == 0:
                 assert np.isnan(w)
             else:
-                assert w == pytest.approx(a.summary["groups"][g]["tagp"][metric.key]
-                                          - b.summary["groups"][g]["tagp"][metric.key], rel=1e-12)
+                assert w == pytest.approx(
+                    a.summary["groups"][g]["tagp"][metric.key] - b.summary["groups"][g]["tagp"][metric.key], rel=1e-12
+                )
 
 
 def test_figure_9_from_the_published_madgwick_results(data_dir, palette):
     """The published per-group values (all 39 trials) drawn as bars: the drawn widths are those numbers."""
     ref = json.loads((data_dir / REFERENCE).read_text())
-    groups = {g: {"n_trials": 1, "tagp": v["tagp_parameters"], "itop": v["minimum_value"]} for g, v in ref["groups"].items()}
-    summary = {"algorithm": "madgwick", "variant": "paper", "n_trials": 39, "n_trials_total": 39,
-               "tagp": {**ref["groups"]["all_trials"]["tagp_parameters"], "params": ref["tagp_parameters"]},
-               "itop": ref["groups"]["all_trials"]["minimum_value"], "groups": groups, "trials": {}}
+    groups = {
+        g: {"n_trials": 1, "tagp": v["tagp_parameters"], "itop": v["minimum_value"]} for g, v in ref["groups"].items()
+    }
+    summary = {
+        "algorithm": "madgwick",
+        "variant": "paper",
+        "n_trials": 39,
+        "n_trials_total": 39,
+        "tagp": {**ref["groups"]["all_trials"]["tagp_parameters"], "params": ref["tagp_parameters"]},
+        "itop": ref["groups"]["all_trials"]["minimum_value"],
+        "groups": groups,
+        "trials": {},
+    }
     r = AlgorithmResult(summary, label="madgwick")
     ax = F.plot_group_errors(new_axes(), [r], Metric.TOTAL, palette)
     widths = [b.get_width() for b in bars(ax)]
@@ -168,6 +188,7 @@ def test_figure_9_from_the_published_madgwick_results(data_dir, palette):
 
 
 # --- Figure 10 and generalization -------------------------------------------------------------------------
+
 
 def test_tagp_bars_are_sorted_best_first_with_one_colour_per_algorithm(results, palette):
     ax = F.plot_tagp(new_axes(), results, palette)
@@ -197,6 +218,7 @@ def test_generalization_shows_tagp_its_ci_and_both_cross_validations(results, pa
 
 # --- Figure 4 ---------------------------------------------------------------------------------------------
 
+
 def test_figure_4_places_every_trial_in_its_class(dataset):
     """The points are quality.trial_stats of each present trial (tested there against the paper's
     Section 3.1 ranges), one marker shape per class."""
@@ -220,6 +242,7 @@ def test_dataset_figure_says_how_many_of_39_trials(dataset):
 
 # --- per-trial error plot ---------------------------------------------------------------------------------
 
+
 def test_trial_error_figure_shades_the_motion_phases_and_reports_the_kernel_rmse(trial02):
     from broadbench.algorithms import get
     from broadbench.quality import runs
@@ -239,6 +262,7 @@ def test_trial_error_figure_shades_the_motion_phases_and_reports_the_kernel_rmse
 
 
 # --- palette ----------------------------------------------------------------------------------------------
+
 
 def test_palette_is_fixed_for_builtins_distinct_and_colour_blind_safe():
     p = Palette(["vqf", "madgwick", "mahony", "plugin_a", "plugin_b", "madgwick@other"])
@@ -267,6 +291,7 @@ def _rgb(color: str):
 
 
 # --- tables -----------------------------------------------------------------------------------------------
+
 
 def test_leaderboard_in_every_format(results):
     table = leaderboard_table(results)
@@ -351,8 +376,9 @@ def test_six_d_results_show_only_inclination():
 
 
 def test_figure_8_is_drawn_against_the_parameters_the_search_varied():
-    grid = bowl_grid("vqf", {"tauAcc": [0.5, 1, 2, 4, 8], "tauMag": [9.0]}, {"tauAcc": 2.0, "tauMag": 9.0},
-                     variant="9D")
+    grid = bowl_grid(
+        "vqf", {"tauAcc": [0.5, 1, 2, 4, 8], "tauMag": [9.0]}, {"tauAcc": 2.0, "tauMag": 9.0}, variant="9D"
+    )
     r = AlgorithmResult(summary_of(grid), grid)
     assert r.param_names == ["tauAcc"]  # tauMag stayed at 9 s
     ax = F.plot_parameter_curve(new_axes(), r, "#000000")
@@ -383,8 +409,12 @@ def test_tables_survive_any_text_and_number(rows):
 
 
 def test_three_parameters_give_one_profile_panel_each():
-    grid = bowl_grid("guo", {"sigma_gyr": [0.001, 0.01, 0.1], "sigma_acc": [0.01, 0.1], "sigma_mag": [0.01, 0.1, 1.0]},
-                     {"sigma_gyr": 0.01, "sigma_acc": 0.1, "sigma_mag": 0.1}, variant="9D")
+    grid = bowl_grid(
+        "guo",
+        {"sigma_gyr": [0.001, 0.01, 0.1], "sigma_acc": [0.01, 0.1], "sigma_mag": [0.01, 0.1, 1.0]},
+        {"sigma_gyr": 0.01, "sigma_acc": 0.1, "sigma_mag": 0.1},
+        variant="9D",
+    )
     r = AlgorithmResult(summary_of(grid), grid)
     mean = grid.rmse_deg.mean(axis=1)
     ax = F.plot_parameter_profile(new_axes(), r, "sigma_mag", "#000000")

@@ -33,8 +33,14 @@ def report(store, tmp_path_factory, data_dir):
 
 
 def test_every_figure_and_table_is_written_in_every_format(report):
-    assert set(report.figures) == {"fig08_madgwick_xio", "fig08_mahony_xio", "fig09_groups", "fig10_tagp", "generalization",
-                                   "fig04_dataset"}
+    assert set(report.figures) == {
+        "fig08_madgwick_xio",
+        "fig08_mahony_xio",
+        "fig09_groups",
+        "fig10_tagp",
+        "generalization",
+        "fig04_dataset",
+    }
     for paths in report.figures.values():
         assert sorted(p.suffix for p in paths) == [".pdf", ".png", ".svg"]
         for p in paths:
@@ -60,7 +66,8 @@ def test_report_numbers_are_the_engines_summary(report, store):
         assert float(row["CV TAGP LOTO [°]"]) == summary["cv"]["loto_total_rmse_deg"]
         assert [float(row["TAGP 95 % CI [°] lo"]), float(row["TAGP 95 % CI [°] hi"])] == summary["ci95_total_rmse_deg"]
     assert rows["madgwick"]["TAGP setting"] == "beta={:g}".format(
-        summary_from_store(store, "madgwick").tagp["params"]["beta"])
+        summary_from_store(store, "madgwick").tagp["params"]["beta"]
+    )
     kp_ki = summary_from_store(store, "mahony").tagp["params"]
     assert rows["mahony"]["TAGP setting"] == f"Kp={kp_ki['Kp']:g}, Ki={kp_ki['Ki']:g}"
 
@@ -102,8 +109,9 @@ def test_report_html_is_self_contained_with_provenance(report, dataset):
 
 def test_cli_report_json(store, tmp_path, capsys):
     out = tmp_path / "r"
-    rc = run(["report", "--store", str(store.path), "-o", str(out), "-a", "triad,strapdown", "--formats", "svg",
-              "--json"])
+    rc = run(
+        ["report", "--store", str(store.path), "-o", str(out), "-a", "triad,strapdown", "--formats", "svg", "--json"]
+    )
     assert rc == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["algorithms"] == ["triad", "strapdown"]
@@ -112,14 +120,20 @@ def test_cli_report_json(store, tmp_path, capsys):
     assert (out / "report.html").is_file()
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["report", "--store", "{tmp}/none.sqlite", "-o", "{tmp}/r"], "results store not found"),
-    (["report", "--store", "{store}", "-o", "{tmp}/r", "-a", "madgwick_nope"], "no stored results for algorithm 'madgwick_nope'"),
-    (["report", "--store", "{store}", "-o", "{tmp}/r", "--formats", "gif"], "unknown figure format 'gif'"),
-    (["plot", "trial", "02", "triad", "-o", "{tmp}/x.gif"], "unknown figure format '.gif'"),
-    (["plot", "trial", "02", "triad", "-p", "beta=0.1"], "has no parameter 'beta'"),
-    (["plot", "trial", "24-25", "triad"], "selects 2 trials"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["report", "--store", "{tmp}/none.sqlite", "-o", "{tmp}/r"], "results store not found"),
+        (
+            ["report", "--store", "{store}", "-o", "{tmp}/r", "-a", "madgwick_nope"],
+            "no stored results for algorithm 'madgwick_nope'",
+        ),
+        (["report", "--store", "{store}", "-o", "{tmp}/r", "--formats", "gif"], "unknown figure format 'gif'"),
+        (["plot", "trial", "02", "triad", "-o", "{tmp}/x.gif"], "unknown figure format '.gif'"),
+        (["plot", "trial", "02", "triad", "-p", "beta=0.1"], "has no parameter 'beta'"),
+        (["plot", "trial", "24-25", "triad"], "selects 2 trials"),
+    ],
+)
 def test_cli_bad_input_is_one_line_exit_2(argv, message, store, tmp_path, capsys):
     argv = [a.format(tmp=tmp_path, store=store.path) for a in argv]
     assert run(argv) == 2
@@ -150,8 +164,18 @@ def test_a_six_d_algorithm_is_tuned_on_inclination(tmp_path, dataset):
     cells = []
     for tau, incl, total in ((1.0, 3.0, 50.0), (2.0, 2.0, 70.0), (4.0, 2.5, 40.0)):
         for k, t in enumerate(trials):
-            cells.append(Cell("vqf", "6D", version, {"tauAcc": tau, "tauMag": 9.0}, t.name, t.file_hash,
-                              (total + k, total - 1 + k, incl + 0.1 * k), "ok"))
+            cells.append(
+                Cell(
+                    "vqf",
+                    "6D",
+                    version,
+                    {"tauAcc": tau, "tauMag": 9.0},
+                    t.name,
+                    t.file_hash,
+                    (total + k, total - 1 + k, incl + 0.1 * k),
+                    "ok",
+                )
+            )
     store.put(cells)
     (r,) = load_results(store, ["vqf@6D"])
     assert r.six_d and r.label == "vqf@6D"
@@ -167,7 +191,7 @@ def test_readme_reports_example_runs(store, tmp_path, monkeypatch):
     from pathlib import Path
 
     text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
-    section = text[text.index("## Reports"):]
+    section = text[text.index("## Reports") :]
     code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
     with sqlite3.connect(store.path) as src, sqlite3.connect(tmp_path / "broadbench-results.sqlite") as dst:
         src.backup(dst)  # a file copy could miss what still sits in the WAL
@@ -215,8 +239,10 @@ def test_figure_9_shows_the_four_best_and_compares_the_best_two(tmp_path):
 
     from broadbench.reports import AlgorithmResult, build_report_from_results
 
-    extra = [bowl_grid(f"plugin{k}", {"gain": [0.5, 1.0, 2.0]}, {"gain": 1.0}, scale=s, seed=5 + k)
-             for k, s in enumerate((0.2, 5.0))]
+    extra = [
+        bowl_grid(f"plugin{k}", {"gain": [0.5, 1.0, 2.0]}, {"gain": 1.0}, scale=s, seed=5 + k)
+        for k, s in enumerate((0.2, 5.0))
+    ]
     results = synthetic_results() + [AlgorithmResult(summary_of(g), g) for g in extra]
     ranked = sorted(results, key=lambda r: r.tagp.total)
     report = build_report_from_results(results, tmp_path / "r", formats=("svg",))
@@ -237,11 +263,29 @@ def test_a_second_report_into_the_same_folder_leaves_no_stale_figure(store, tmp_
 
 def test_cli_plot_trial_at_the_stored_tagp_setting(store, tmp_path, capsys):
     tagp = summary_from_store(store, "mahony", "xio").tagp["params"]
-    assert run(["plot", "trial", "02", "mahony@xio", "--store", str(store.path), "-o", str(tmp_path / "a.png"),
-                "--json"]) == 0
+    assert (
+        run(["plot", "trial", "02", "mahony@xio", "--store", str(store.path), "-o", str(tmp_path / "a.png"), "--json"])
+        == 0
+    )
     assert json.loads(capsys.readouterr().out)["params"] == tagp
-    assert run(["plot", "trial", "02", "mahony@xio", "--store", str(store.path), "-p", "Ki=0",
-                "-o", str(tmp_path / "b.png"), "--json"]) == 0
+    assert (
+        run(
+            [
+                "plot",
+                "trial",
+                "02",
+                "mahony@xio",
+                "--store",
+                str(store.path),
+                "-p",
+                "Ki=0",
+                "-o",
+                str(tmp_path / "b.png"),
+                "--json",
+            ]
+        )
+        == 0
+    )
     assert json.loads(capsys.readouterr().out)["params"] == {**tagp, "Ki": 0.0}
 
 
@@ -255,5 +299,7 @@ def test_figure_10_leaves_untunable_baselines_out_and_says_so(tmp_path):
     svg = (tmp_path / "r" / "figures" / "fig10_tagp.svg").read_text()
     assert "madgwick" in svg and "mahony" in svg and "triad" not in svg
     triad = next(r for r in results if r.label == "triad")
-    assert f"Left out for scale (no parameters to tune; see the leaderboard): triad {triad.tagp.total:.2f}°" in \
-        report.html.read_text(encoding="utf-8")
+    assert (
+        f"Left out for scale (no parameters to tune; see the leaderboard): triad {triad.tagp.total:.2f}°"
+        in report.html.read_text(encoding="utf-8")
+    )

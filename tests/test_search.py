@@ -34,6 +34,7 @@ def few(dataset):
 
 # -- grid syntax ------------------------------------------------------------------------------------
 
+
 def test_paper_beta_range_is_exact():
     name, values = parse_grid_item("beta=0.01:0.30:0.01")
     assert name == "beta" and len(values) == 30
@@ -61,10 +62,17 @@ def test_linear_range_property(start, step, n):
     assert np.allclose(np.diff(v), step, rtol=1e-6, atol=1e-9)
 
 
-@pytest.mark.parametrize("item, words", [
-    ("beta", "NAME=VALUES"), ("beta=0.3:0.1:0.01", "STOP >= START"), ("beta=a,b", "cannot be read"),
-    ("beta=log:0:1:3", "0 < START"), ("beta=0:1", "three fields"), ("beta=nan", "non-finite"),
-])
+@pytest.mark.parametrize(
+    "item, words",
+    [
+        ("beta", "NAME=VALUES"),
+        ("beta=0.3:0.1:0.01", "STOP >= START"),
+        ("beta=a,b", "cannot be read"),
+        ("beta=log:0:1:3", "0 < START"),
+        ("beta=0:1", "three fields"),
+        ("beta=nan", "non-finite"),
+    ],
+)
 def test_bad_grid_items_say_what_to_write(item, words):
     with pytest.raises(SelectionError) as e:
         parse_grid_item(item)
@@ -83,8 +91,14 @@ def test_grid_values_are_checked_against_the_parameter():
 
 # -- summary against plain loops ----------------------------------------------------------------------
 
-GROUPS = [Group("all_trials"), Group("a", 2, "motion"), Group("b", 2, "motion"), Group("c", 2, "disturbance"),
-          Group("empty", 2, "disturbance"), Group("x", 2, "speed")]
+GROUPS = [
+    Group("all_trials"),
+    Group("a", 2, "motion"),
+    Group("b", 2, "motion"),
+    Group("c", 2, "disturbance"),
+    Group("empty", 2, "disturbance"),
+    Group("x", 2, "speed"),
+]
 
 
 def _reference(R: np.ndarray, members: dict[str, tuple[str, ...]]) -> dict:
@@ -93,14 +107,23 @@ def _reference(R: np.ndarray, members: dict[str, tuple[str, ...]]) -> dict:
     names = list(members)
     mean = lambda s, m, ts: sum(R[s, t, m] for t in ts) / len(ts)  # noqa: E731
     s_best = min(range(S), key=lambda s: (mean(s, 0, range(T)), s))
-    out = {"tagp": [mean(s_best, m, range(T)) for m in range(3)], "s": s_best,
-           "itop": [sum(min(R[s, t, m] for s in range(S)) for t in range(T)) / T for m in range(3)],
-           "obj": [min(mean(s, m, range(T)) for s in range(S)) for m in range(3)]}
+    out = {
+        "tagp": [mean(s_best, m, range(T)) for m in range(3)],
+        "s": s_best,
+        "itop": [sum(min(R[s, t, m] for s in range(S)) for t in range(T)) / T for m in range(3)],
+        "obj": [min(mean(s, m, range(T)) for s in range(S)) for m in range(3)],
+    }
     out["groups"] = {}
     for g in GROUPS:
         ts = [j for j, n in enumerate(names) if g.name in members[n]]
-        out["groups"][g.name] = None if not ts else (
-            [mean(s_best, m, ts) for m in range(3)], [sum(min(R[s, t, 0] for s in range(S)) for t in ts) / len(ts)])
+        out["groups"][g.name] = (
+            None
+            if not ts
+            else (
+                [mean(s_best, m, ts) for m in range(3)],
+                [sum(min(R[s, t, 0] for s in range(S)) for t in ts) / len(ts)],
+            )
+        )
 
     def cv(folds):
         scores = []
@@ -126,23 +149,33 @@ def _reference(R: np.ndarray, members: dict[str, tuple[str, ...]]) -> dict:
 def test_summary_matches_the_definitions(S, T, seed):
     rng = np.random.default_rng(seed)
     R = rng.uniform(0.5, 10, size=(S, T, 3))
-    groups_of = [("all_trials", rng.choice(["a", "b", "c"]), "x") if k % 2 else ("all_trials", rng.choice(["a", "c"]))
-                 for k in range(T)]
+    groups_of = [
+        ("all_trials", rng.choice(["a", "b", "c"]), "x") if k % 2 else ("all_trials", rng.choice(["a", "c"]))
+        for k in range(T)
+    ]
     members = {f"t{k}": tuple(g) for k, g in enumerate(groups_of)}
     grid = GridResult("toy", "default", [{"p": float(i)} for i in range(S)], list(members), R, trial_groups=members)
     s = summarize(grid, GROUPS, n_bootstrap=50, seed=seed)
     ref = _reference(R, members)
     tol = dict(rel=1e-12, abs=1e-12)  # the same sums in another order: only rounding differs
-    assert [s.tagp[k] for k in ("total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg")] == pytest.approx(ref["tagp"], **tol)
+    assert [s.tagp[k] for k in ("total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg")] == pytest.approx(
+        ref["tagp"], **tol
+    )
     assert s.tagp["params"] == {"p": float(ref["s"])}
-    assert [s.itop[k] for k in ("total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg")] == pytest.approx(ref["itop"], **tol)
-    assert [s.objectives[m]["value_deg"] for m in ("total", "heading", "inclination")] == pytest.approx(ref["obj"], **tol)
+    assert [s.itop[k] for k in ("total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg")] == pytest.approx(
+        ref["itop"], **tol
+    )
+    assert [s.objectives[m]["value_deg"] for m in ("total", "heading", "inclination")] == pytest.approx(
+        ref["obj"], **tol
+    )
     for name, expected in ref["groups"].items():
         g = s.groups[name]
         if expected is None:
             assert g["n_trials"] == 0 and g["tagp"] is None and "no present trial" in g["note"]
         else:
-            assert [g["tagp"][k] for k in ("total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg")] == pytest.approx(expected[0], **tol)
+            assert [
+                g["tagp"][k] for k in ("total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg")
+            ] == pytest.approx(expected[0], **tol)
             assert g["itop"]["total_rmse_deg"] == pytest.approx(expected[1][0], **tol)
     assert s.cv["loto_total_rmse_deg"] == pytest.approx(ref["loto"], **tol)
     assert s.cv["logo_total_rmse_deg"] == (None if ref["logo"] is None else pytest.approx(ref["logo"], **tol))
@@ -167,6 +200,7 @@ def test_bootstrap_matches_a_loop_and_is_seeded():
 
 
 # -- failure isolation --------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("jobs", [1, 2])
 def test_a_failing_plugin_fails_alone_and_is_counted(dataset, jobs):
@@ -204,6 +238,7 @@ def test_a_kernel_error_is_retried_per_trial(dataset):
 
 # -- real data cross-checks ------------------------------------------------------------------------------
 
+
 def test_grid_cells_equal_single_evaluations(few):
     # Two independent paths: the grid engine and evaluate_algorithm (one setting at a time).
     s = search(few, "lowpass_triad", grid_items=["tau=0,0.3"], n_bootstrap=10)
@@ -212,7 +247,9 @@ def test_grid_cells_equal_single_evaluations(few):
         if s.tagp["params"]["tau"] == tau:
             for name, r in single.trials.items():
                 assert s.trials[name]["tagp"]["total_rmse_deg"] == pytest.approx(r.total, rel=1e-12)
-    best = {n: min(evaluate_algorithm(few, "lowpass_triad", tau=t).trials[n].total for t in (0.0, 0.3)) for n in s.trials}
+    best = {
+        n: min(evaluate_algorithm(few, "lowpass_triad", tau=t).trials[n].total for t in (0.0, 0.3)) for n in s.trials
+    }
     assert {n: t["best_total_rmse_deg"] for n, t in s.trials.items()} == pytest.approx(best, rel=1e-12)
 
 
@@ -227,6 +264,7 @@ def test_analytic_search_finds_the_known_optimum(few):
 
 
 # -- continuous search ----------------------------------------------------------------------------------------
+
 
 def test_optimize_finds_a_linear_optimum_within_budget(few):
     s = search(few[:2], "offset", optimize=True, budget=40, seed=3, n_bootstrap=10)
@@ -258,6 +296,7 @@ def test_refine_polishes_the_grid_optimum(few):
 
 
 # -- compare ----------------------------------------------------------------------------------------------------
+
 
 def _exact_wilcoxon_p(d: np.ndarray) -> float:
     """Two-sided exact signed-rank p-value by enumerating every sign pattern (no ties, no zeros)."""
@@ -299,13 +338,38 @@ def test_compare_at_tagp_settings(dataset, few):
 
 # -- CLI --------------------------------------------------------------------------------------------------------
 
+
 def test_cli_search_json_contract(tmp_path, capsys):
-    rc = run(["search", "offset", "--grid", "beta=0.1:0.2:0.05", "--trials", "2,24", "--store", str(tmp_path / "r.sqlite"),
-              "--bootstrap", "20", "--json"])
+    rc = run(
+        [
+            "search",
+            "offset",
+            "--grid",
+            "beta=0.1:0.2:0.05",
+            "--trials",
+            "2,24",
+            "--store",
+            str(tmp_path / "r.sqlite"),
+            "--bootstrap",
+            "20",
+            "--json",
+        ]
+    )
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
-    for key in ("algorithm", "variant", "n_trials", "n_trials_total", "tagp", "itop", "objectives", "groups", "trials",
-                "cv", "ci95_total_rmse_deg"):
+    for key in (
+        "algorithm",
+        "variant",
+        "n_trials",
+        "n_trials_total",
+        "tagp",
+        "itop",
+        "objectives",
+        "groups",
+        "trials",
+        "cv",
+        "ci95_total_rmse_deg",
+    ):
         assert key in out
     three = {"total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg"}
     assert three | {"params"} <= set(out["tagp"]) and three <= set(out["itop"])
@@ -322,19 +386,34 @@ def test_cli_search_json_contract(tmp_path, capsys):
 
 
 def test_cli_search_tables_carry_the_trial_note(tmp_path, capsys):
-    rc = run(["search", "offset", "--grid", "beta=0.1,0.2", "--trials", "2", "--store", str(tmp_path / "r.sqlite"),
-              "--bootstrap", "10"])
+    rc = run(
+        [
+            "search",
+            "offset",
+            "--grid",
+            "beta=0.1,0.2",
+            "--trials",
+            "2",
+            "--store",
+            str(tmp_path / "r.sqlite"),
+            "--bootstrap",
+            "10",
+        ]
+    )
     out = capsys.readouterr().out
     assert rc == 0 and "1 of 39 trials" in out and "leave-one-group-out" in out and "no present trial" in out
 
 
-@pytest.mark.parametrize("argv, words", [
-    (["search", "offset", "--grid", "beta=0:2:0.5"], "outside [0.0, 1.0]"),
-    (["search", "offset", "--grid", "beta=0:1"], "three fields"),
-    (["search", "nosuchthing"], "unknown algorithm"),
-    (["search", "offset", "--jobs", "0", "--grid", "beta=0.1"], "--jobs 0"),
-    (["search", "triad", "--optimize"], "no parameters"),
-])
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["search", "offset", "--grid", "beta=0:2:0.5"], "outside [0.0, 1.0]"),
+        (["search", "offset", "--grid", "beta=0:1"], "three fields"),
+        (["search", "nosuchthing"], "unknown algorithm"),
+        (["search", "offset", "--jobs", "0", "--grid", "beta=0.1"], "--jobs 0"),
+        (["search", "triad", "--optimize"], "no parameters"),
+    ],
+)
 def test_cli_bad_input_is_one_line(tmp_path, capsys, argv, words):
     rc = run(argv + ["--trials", "2", "--store", str(tmp_path / "r.sqlite")])
     err = capsys.readouterr().err
@@ -352,7 +431,10 @@ def test_leaderboard_uses_the_paper_grid_or_optimises(few):
 
 def test_cli_leaderboard_and_compare(tmp_path, capsys):
     store = str(tmp_path / "r.sqlite")
-    assert run(["leaderboard", "offset", "triad", "--trials", "2,24", "--store", store, "--bootstrap", "10", "--json"]) == 0
+    assert (
+        run(["leaderboard", "offset", "triad", "--trials", "2,24", "--store", store, "--bootstrap", "10", "--json"])
+        == 0
+    )
     board = json.loads(capsys.readouterr().out)
     assert [e["algorithm"] for e in board["entries"]] == ["offset", "triad"]  # offset's TAGP is ~0.03°
     assert board["entries"][0]["rank"] == 1 and board["n_trials"] == 2
@@ -396,22 +478,35 @@ def test_failed_cells_never_make_a_setting_look_better(S, T, seed):
 
 def test_grid_result_masks_failed_cells_without_touching_the_input():
     scores = np.ones((1, 2, 3))
-    g = GridResult("x", "default", [{}], ["a", "b"], scores, np.array([[OK, FAILED]], dtype=object),
-                   {(0, 1): "boom"})
+    g = GridResult("x", "default", [{}], ["a", "b"], scores, np.array([[OK, FAILED]], dtype=object), {(0, 1): "boom"})
     assert np.isnan(g.rmse_deg[0, 1]).all() and (scores == 1).all()
     assert g.failures() == [{"params": {}, "trial": "b", "status": "failed", "reason": "boom"}]
     assert g.n_not_ok == 1
 
 
 def test_6d_variants_are_flagged(few):
-    flags = {v: search(few[:1], "vqf", v, grid_items=["tauAcc=3"], n_bootstrap=5).search["heading_meaningful"]
-             for v in ("9D", "6D")}
+    flags = {
+        v: search(few[:1], "vqf", v, grid_items=["tauAcc=3"], n_bootstrap=5).search["heading_meaningful"]
+        for v in ("9D", "6D")
+    }
     assert flags == {"9D": True, "6D": False}
 
 
 def test_cli_shows_failed_cells_with_reasons(tmp_path, capsys):
-    rc = run(["search", "flaky", "--grid", "tau=0", "--trials", "2,24", "--store", str(tmp_path / "r.sqlite"),
-              "--bootstrap", "10"])
+    rc = run(
+        [
+            "search",
+            "flaky",
+            "--grid",
+            "tau=0",
+            "--trials",
+            "2,24",
+            "--store",
+            str(tmp_path / "r.sqlite"),
+            "--bootstrap",
+            "10",
+        ]
+    )
     out = capsys.readouterr().out
     assert rc == 0 and "Failed cells (1 in all" in out and "RuntimeError: filter exploded" in out
     assert "1 setting×trial cells FAILED" in out

@@ -32,8 +32,15 @@ def reference(data_dir) -> dict:
 @pytest.fixture(scope="module")
 def xio(dataset):
     store = ResultsStore(":memory:")
-    summary = search(dataset.trials(), "madgwick", "xio", store=store, groups=dataset.groups,
-                     n_trials_total=dataset.n_total, n_bootstrap=200)
+    summary = search(
+        dataset.trials(),
+        "madgwick",
+        "xio",
+        store=store,
+        groups=dataset.groups,
+        n_trials_total=dataset.n_total,
+        n_bootstrap=200,
+    )
     return summary, store.load("madgwick", "xio")
 
 
@@ -115,7 +122,9 @@ def test_compare_madgwick_mahony_at_the_papers_settings(dataset):
     ea = evaluate_algorithm(trials, "madgwick", "xio", beta=0.12).trials
     eb = evaluate_algorithm(trials, "mahony", "xio", Kp=0.74, Ki=0.0012).trials
     diff = {n: ea[n].total - eb[n].total for n in ea}
-    assert {n: t["diff_deg"] for n, t in c["trials"].items()} == pytest.approx(diff, abs=1e-6)  # kernel metric: FMA/rsqrt
+    assert {n: t["diff_deg"] for n, t in c["trials"].items()} == pytest.approx(
+        diff, abs=1e-6
+    )  # kernel metric: FMA/rsqrt
     assert c["overall"]["a_wins"] == sum(d < 0 for d in diff.values())
     assert c["overall"]["wilcoxon_p"] == pytest.approx(wilcoxon(list(diff.values())).pvalue, rel=1e-6)
     assert c["groups"]["office_environment"]["n_trials"] == 0
@@ -131,8 +140,17 @@ def test_the_demo_leaderboard_of_every_builtin(dataset):
     assert {"madgwick", "mahony", "guo", "lig", "strapdown", "triad"} <= set(names)
     assert not any(n.startswith(("vqf", "ahrs", "fusion", "riann")) for n in names)
     # Every adapter whose library is installed (the dev extras install them all) joins the default board.
-    assert set(default_targets()) == set(names) | {"vqf", "vqf-basic", "vqf-offline", "fusion", "riann",
-                                                    "ahrs-madgwick", "ahrs-mahony", "ahrs-ekf", "ahrs-aqua"}
+    assert set(default_targets()) == set(names) | {
+        "vqf",
+        "vqf-basic",
+        "vqf-offline",
+        "fusion",
+        "riann",
+        "ahrs-madgwick",
+        "ahrs-mahony",
+        "ahrs-ekf",
+        "ahrs-aqua",
+    }
     targets = names + ["vqf", "ahrs-madgwick"]
     board = leaderboard(dataset.trials("2"), targets, budget=4, n_bootstrap=20)
     modes = {s.algorithm: (s.search["mode"], s.n_settings) for s in board.summaries}

@@ -20,7 +20,7 @@ def section() -> str:
     text = README.read_text(encoding="utf-8")
     start = text.index("## Benchmark")
     end = text.find("\n## ", start + 1)
-    return text[start: end if end > 0 else None]
+    return text[start : end if end > 0 else None]
 
 
 def commands() -> list[list[str]]:

@@ -43,7 +43,9 @@ def _env(**extra) -> dict:
 
 def _cli(*argv: str) -> list[str]:
     """The broadbench CLI in a fresh interpreter with the test plugins registered."""
-    code = "import sys, search_plugins, search_analytic; from broadbench.cli.main import run; sys.exit(run(sys.argv[1:]))"
+    code = (
+        "import sys, search_plugins, search_analytic; from broadbench.cli.main import run; sys.exit(run(sys.argv[1:]))"
+    )
     return [sys.executable, "-c", code, *argv]
 
 
@@ -128,18 +130,31 @@ def test_put_block_writes_the_rows_put_writes(tmp_path):
     block, cells = ResultsStore(tmp_path / "block.sqlite"), ResultsStore(tmp_path / "cells.sqlite")
     assert block.put_block("offset", "default", "1", settings, trials, rmse, status, reason, runtime) == 4
     pairs = [(s, t) for s in settings for t in trials]
-    cells.put([Cell("offset", "default", "1", s, t[0], t[1], r, st, rs, rt)
-               for (s, t), r, st, rs, rt in zip(pairs, rmse, status, reason, runtime)])
+    cells.put(
+        [
+            Cell("offset", "default", "1", s, t[0], t[1], r, st, rs, rt)
+            for (s, t), r, st, rs, rt in zip(pairs, rmse, status, reason, runtime)
+        ]
+    )
     strip = lambda rows: [{k: v for k, v in r.items() if k != "created_at"} for r in rows]  # noqa: E731
     assert strip(block.rows()) == strip(cells.rows())
     nulls = [r for r in block.rows() if r["status"] == "failed"]
-    assert [(r["trial"], r["total_rmse_deg"], r["heading_rmse_deg"], r["runtime_s"]) for r in nulls] == [("b", None, None, None)]
+    assert [(r["trial"], r["total_rmse_deg"], r["heading_rmse_deg"], r["runtime_s"]) for r in nulls] == [
+        ("b", None, None, None)
+    ]
 
 
 def test_store_summary_equals_the_search(tmp_path, two, dataset):
     store = ResultsStore(tmp_path / "r.sqlite")
-    live = search(two, "lowpass_triad", grid_items=["tau=0,0.2,0.4"], store=store, groups=dataset.groups,
-                  n_trials_total=dataset.n_total, n_bootstrap=50).to_json()
+    live = search(
+        two,
+        "lowpass_triad",
+        grid_items=["tau=0,0.2,0.4"],
+        store=store,
+        groups=dataset.groups,
+        n_trials_total=dataset.n_total,
+        n_bootstrap=50,
+    ).to_json()
     stored = summary_from_store(ResultsStore(tmp_path / "r.sqlite"), "lowpass_triad", n_bootstrap=50).to_json()
     for key in ("tagp", "itop", "objectives", "groups", "trials", "cv", "ci95_total_rmse_deg", "n_trials_total"):
         assert stored[key] == live[key], key
@@ -156,8 +171,9 @@ def test_sigkill_loses_nothing_stored_and_the_same_command_resumes(tmp_path):
     db = tmp_path / "r.sqlite"
     common = ["search", "slow_triad", "--grid", "tau=0:0.9:0.1", "--trials", "2,24", "--json", "--bootstrap", "10"]
     argv = common + ["--store", str(db)]
-    proc = subprocess.Popen(_cli(*argv), env=_env(SLOW_TRIAD_SLEEP="0.25"), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        _cli(*argv), env=_env(SLOW_TRIAD_SLEEP="0.25"), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     try:
         deadline = time.time() + 120
         while time.time() < deadline and _rows(db) < 4:
@@ -176,16 +192,22 @@ def test_sigkill_loses_nothing_stored_and_the_same_command_resumes(tmp_path):
     assert resumed.returncode == 0, resumed.stderr
     out = json.loads(resumed.stdout)
     assert out["search"]["computed"] == 20 - kept and out["search"]["reused"] == kept
-    fresh = subprocess.run(_cli(*common, "--store", str(tmp_path / "fresh.sqlite")),
-                           env=_env(SLOW_TRIAD_SLEEP="0"), capture_output=True, text=True, timeout=300)
+    fresh = subprocess.run(
+        _cli(*common, "--store", str(tmp_path / "fresh.sqlite")),
+        env=_env(SLOW_TRIAD_SLEEP="0"),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert json.loads(fresh.stdout)["trials"] == out["trials"]
 
 
 def test_sigint_stops_cleanly_and_keeps_results(tmp_path):
     db = tmp_path / "r.sqlite"
     argv = ["search", "slow_triad", "--grid", "tau=0:0.9:0.1", "--trials", "2,24", "--store", str(db), "--json"]
-    proc = subprocess.Popen(_cli(*argv), env=_env(SLOW_TRIAD_SLEEP="0.25"), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        _cli(*argv), env=_env(SLOW_TRIAD_SLEEP="0.25"), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+    )
     try:
         deadline = time.time() + 120
         while time.time() < deadline and _rows(db) < 2:
@@ -211,8 +233,10 @@ for k in range(start, stop):  # one transaction per cell: the most lock contenti
 def test_two_concurrent_writers_do_not_corrupt_the_store(tmp_path):
     db = tmp_path / "r.sqlite"
     ResultsStore(db).entries()  # create it, as a first `search` would
-    procs = [subprocess.Popen([sys.executable, "-c", WRITER, str(db), str(a), str(b)], stderr=subprocess.PIPE, text=True)
-             for a, b in ((0, 300), (150, 450))]  # overlapping keys too
+    procs = [
+        subprocess.Popen([sys.executable, "-c", WRITER, str(db), str(a), str(b)], stderr=subprocess.PIPE, text=True)
+        for a, b in ((0, 300), (150, 450))
+    ]  # overlapping keys too
     for p in procs:
         _, err = p.communicate(timeout=300)
         assert p.returncode == 0, err
@@ -225,18 +249,43 @@ def test_two_concurrent_writers_do_not_corrupt_the_store(tmp_path):
 
 def test_two_concurrent_searches_share_a_store(tmp_path):
     db = tmp_path / "r.sqlite"
-    runs = [subprocess.Popen(_cli("search", "slow_triad", "--grid", grid, "--trials", "2,24", "--store", str(db), "--json",
-                                  "--bootstrap", "10"),
-                             env=_env(SLOW_TRIAD_SLEEP="0.05"), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-            for grid in ("tau=0:0.5:0.1", "tau=0.3:0.9:0.1")]
+    runs = [
+        subprocess.Popen(
+            _cli(
+                "search",
+                "slow_triad",
+                "--grid",
+                grid,
+                "--trials",
+                "2,24",
+                "--store",
+                str(db),
+                "--json",
+                "--bootstrap",
+                "10",
+            ),
+            env=_env(SLOW_TRIAD_SLEEP="0.05"),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for grid in ("tau=0:0.5:0.1", "tau=0.3:0.9:0.1")
+    ]
     outs = []
     for p in runs:
         out, err = p.communicate(timeout=300)
         assert p.returncode == 0, err
         outs.append(json.loads(out))
     assert _rows(db) == 20  # 10 distinct settings x 2 trials, overlap stored once
-    both = json.loads(subprocess.run(_cli("results", "show", "slow_triad", "--store", str(db), "--json", "--bootstrap", "10"),
-                                     env=_env(), capture_output=True, text=True, timeout=120).stdout)
+    both = json.loads(
+        subprocess.run(
+            _cli("results", "show", "slow_triad", "--store", str(db), "--json", "--bootstrap", "10"),
+            env=_env(),
+            capture_output=True,
+            text=True,
+            timeout=120,
+        ).stdout
+    )
     assert both["n_settings"] == 10
     for out in outs:  # the overlapping settings have the same numbers whoever computed them
         for name, t in out["trials"].items():
@@ -246,12 +295,37 @@ def test_two_concurrent_searches_share_a_store(tmp_path):
 
 def test_results_cli_list_show_export(tmp_path, capsys):
     db = str(tmp_path / "r.sqlite")
-    assert run(["search", "offset", "--grid", "beta=0.1,0.2", "--trials", "2,24", "--store", db, "--json",
-                "--bootstrap", "10"]) == 0
+    assert (
+        run(
+            [
+                "search",
+                "offset",
+                "--grid",
+                "beta=0.1,0.2",
+                "--trials",
+                "2,24",
+                "--store",
+                db,
+                "--json",
+                "--bootstrap",
+                "10",
+            ]
+        )
+        == 0
+    )
     searched = json.loads(capsys.readouterr().out)
     assert run(["results", "list", "--store", db, "--json"]) == 0
-    assert json.loads(capsys.readouterr().out) == [{"algorithm": "offset", "variant": "default", "version": "1",
-                                                    "n_settings": 2, "n_trials": 2, "n_rows": 4, "n_failed": 0}]
+    assert json.loads(capsys.readouterr().out) == [
+        {
+            "algorithm": "offset",
+            "variant": "default",
+            "version": "1",
+            "n_settings": 2,
+            "n_trials": 2,
+            "n_rows": 4,
+            "n_failed": 0,
+        }
+    ]
     assert run(["results", "show", "offset", "--store", db, "--json", "--bootstrap", "10"]) == 0
     shown = json.loads(capsys.readouterr().out)
     assert shown["tagp"] == searched["tagp"] and shown["groups"] == searched["groups"]

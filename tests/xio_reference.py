@@ -29,8 +29,26 @@ def madgwick_xio(gyr, acc, mag, rate, beta, q0_nwu, dtype=np.float32, mag_factor
                 _8q1, _8q2 = f(8) * q1, f(8) * q2
                 q0q0, q1q1, q2q2, q3q3 = q0 * q0, q1 * q1, q2 * q2, q3 * q3
                 s0 = _4q0 * q2q2 + _2q2 * ax + _4q0 * q1q1 - _2q1 * ay
-                s1 = _4q1 * q3q3 - _2q3 * ax + f(4) * q0q0 * q1 - _2q0 * ay - _4q1 + _8q1 * q1q1 + _8q1 * q2q2 + _4q1 * az
-                s2 = f(4) * q0q0 * q2 + _2q0 * ax + _4q2 * q3q3 - _2q3 * ay - _4q2 + _8q2 * q1q1 + _8q2 * q2q2 + _4q2 * az
+                s1 = (
+                    _4q1 * q3q3
+                    - _2q3 * ax
+                    + f(4) * q0q0 * q1
+                    - _2q0 * ay
+                    - _4q1
+                    + _8q1 * q1q1
+                    + _8q1 * q2q2
+                    + _4q1 * az
+                )
+                s2 = (
+                    f(4) * q0q0 * q2
+                    + _2q0 * ax
+                    + _4q2 * q3q3
+                    - _2q3 * ay
+                    - _4q2
+                    + _8q2 * q1q1
+                    + _8q2 * q2q2
+                    + _4q2 * az
+                )
                 s3 = f(4) * q1q1 * q3 - _2q1 * ax + f(4) * q2q2 * q3 - _2q2 * ay
             else:
                 r = f(1.0) / np.sqrt(mx * mx + my * my + mz * mz)
@@ -41,29 +59,68 @@ def madgwick_xio(gyr, acc, mag, rate, beta, q0_nwu, dtype=np.float32, mag_factor
                 q0q0, q0q1, q0q2, q0q3 = q0 * q0, q0 * q1, q0 * q2, q0 * q3
                 q1q1, q1q2, q1q3 = q1 * q1, q1 * q2, q1 * q3
                 q2q2, q2q3, q3q3 = q2 * q2, q2 * q3, q3 * q3
-                hx = mx * q0q0 - _2q0my * q3 + _2q0mz * q2 + mx * q1q1 + _2q1 * my * q2 + _2q1 * mz * q3 - mx * q2q2 - mx * q3q3
-                hy = _2q0mx * q3 + my * q0q0 - _2q0mz * q1 + _2q1mx * q2 - my * q1q1 + my * q2q2 + _2q2 * mz * q3 - my * q3q3
+                hx = (
+                    mx * q0q0
+                    - _2q0my * q3
+                    + _2q0mz * q2
+                    + mx * q1q1
+                    + _2q1 * my * q2
+                    + _2q1 * mz * q3
+                    - mx * q2q2
+                    - mx * q3q3
+                )
+                hy = (
+                    _2q0mx * q3
+                    + my * q0q0
+                    - _2q0mz * q1
+                    + _2q1mx * q2
+                    - my * q1q1
+                    + my * q2q2
+                    + _2q2 * mz * q3
+                    - my * q3q3
+                )
                 _2bx = k * np.sqrt(hx * hx + hy * hy)
-                _2bz = k * (-_2q0mx * q2 + _2q0my * q1 + mz * q0q0 + _2q1mx * q3 - mz * q1q1 + _2q2 * my * q3 - mz * q2q2 + mz * q3q3)
+                _2bz = k * (
+                    -_2q0mx * q2
+                    + _2q0my * q1
+                    + mz * q0q0
+                    + _2q1mx * q3
+                    - mz * q1q1
+                    + _2q2 * my * q3
+                    - mz * q2q2
+                    + mz * q3q3
+                )
                 _4bx, _4bz = f(2) * _2bx, f(2) * _2bz
-                s0 = (-_2q2 * (f(2) * q1q3 - _2q0q2 - ax) + _2q1 * (f(2) * q0q1 + _2q2q3 - ay)
-                      - _2bz * q2 * (_2bx * (f(0.5) - q2q2 - q3q3) + _2bz * (q1q3 - q0q2) - mx)
-                      + (-_2bx * q3 + _2bz * q1) * (_2bx * (q1q2 - q0q3) + _2bz * (q0q1 + q2q3) - my)
-                      + _2bx * q2 * (_2bx * (q0q2 + q1q3) + _2bz * (f(0.5) - q1q1 - q2q2) - mz))
-                s1 = (_2q3 * (f(2) * q1q3 - _2q0q2 - ax) + _2q0 * (f(2) * q0q1 + _2q2q3 - ay)
-                      - f(4) * q1 * (f(1) - f(2) * q1q1 - f(2) * q2q2 - az)
-                      + _2bz * q3 * (_2bx * (f(0.5) - q2q2 - q3q3) + _2bz * (q1q3 - q0q2) - mx)
-                      + (_2bx * q2 + _2bz * q0) * (_2bx * (q1q2 - q0q3) + _2bz * (q0q1 + q2q3) - my)
-                      + (_2bx * q3 - _4bz * q1) * (_2bx * (q0q2 + q1q3) + _2bz * (f(0.5) - q1q1 - q2q2) - mz))
-                s2 = (-_2q0 * (f(2) * q1q3 - _2q0q2 - ax) + _2q3 * (f(2) * q0q1 + _2q2q3 - ay)
-                      - f(4) * q2 * (f(1) - f(2) * q1q1 - f(2) * q2q2 - az)
-                      + (-_4bx * q2 - _2bz * q0) * (_2bx * (f(0.5) - q2q2 - q3q3) + _2bz * (q1q3 - q0q2) - mx)
-                      + (_2bx * q1 + _2bz * q3) * (_2bx * (q1q2 - q0q3) + _2bz * (q0q1 + q2q3) - my)
-                      + (_2bx * q0 - _4bz * q2) * (_2bx * (q0q2 + q1q3) + _2bz * (f(0.5) - q1q1 - q2q2) - mz))
-                s3 = (_2q1 * (f(2) * q1q3 - _2q0q2 - ax) + _2q2 * (f(2) * q0q1 + _2q2q3 - ay)
-                      + (-_4bx * q3 + _2bz * q1) * (_2bx * (f(0.5) - q2q2 - q3q3) + _2bz * (q1q3 - q0q2) - mx)
-                      + (-_2bx * q0 + _2bz * q2) * (_2bx * (q1q2 - q0q3) + _2bz * (q0q1 + q2q3) - my)
-                      + _2bx * q1 * (_2bx * (q0q2 + q1q3) + _2bz * (f(0.5) - q1q1 - q2q2) - mz))
+                s0 = (
+                    -_2q2 * (f(2) * q1q3 - _2q0q2 - ax)
+                    + _2q1 * (f(2) * q0q1 + _2q2q3 - ay)
+                    - _2bz * q2 * (_2bx * (f(0.5) - q2q2 - q3q3) + _2bz * (q1q3 - q0q2) - mx)
+                    + (-_2bx * q3 + _2bz * q1) * (_2bx * (q1q2 - q0q3) + _2bz * (q0q1 + q2q3) - my)
+                    + _2bx * q2 * (_2bx * (q0q2 + q1q3) + _2bz * (f(0.5) - q1q1 - q2q2) - mz)
+                )
+                s1 = (
+                    _2q3 * (f(2) * q1q3 - _2q0q2 - ax)
+                    + _2q0 * (f(2) * q0q1 + _2q2q3 - ay)
+                    - f(4) * q1 * (f(1) - f(2) * q1q1 - f(2) * q2q2 - az)
+                    + _2bz * q3 * (_2bx * (f(0.5) - q2q2 - q3q3) + _2bz * (q1q3 - q0q2) - mx)
+                    + (_2bx * q2 + _2bz * q0) * (_2bx * (q1q2 - q0q3) + _2bz * (q0q1 + q2q3) - my)
+                    + (_2bx * q3 - _4bz * q1) * (_2bx * (q0q2 + q1q3) + _2bz * (f(0.5) - q1q1 - q2q2) - mz)
+                )
+                s2 = (
+                    -_2q0 * (f(2) * q1q3 - _2q0q2 - ax)
+                    + _2q3 * (f(2) * q0q1 + _2q2q3 - ay)
+                    - f(4) * q2 * (f(1) - f(2) * q1q1 - f(2) * q2q2 - az)
+                    + (-_4bx * q2 - _2bz * q0) * (_2bx * (f(0.5) - q2q2 - q3q3) + _2bz * (q1q3 - q0q2) - mx)
+                    + (_2bx * q1 + _2bz * q3) * (_2bx * (q1q2 - q0q3) + _2bz * (q0q1 + q2q3) - my)
+                    + (_2bx * q0 - _4bz * q2) * (_2bx * (q0q2 + q1q3) + _2bz * (f(0.5) - q1q1 - q2q2) - mz)
+                )
+                s3 = (
+                    _2q1 * (f(2) * q1q3 - _2q0q2 - ax)
+                    + _2q2 * (f(2) * q0q1 + _2q2q3 - ay)
+                    + (-_4bx * q3 + _2bz * q1) * (_2bx * (f(0.5) - q2q2 - q3q3) + _2bz * (q1q3 - q0q2) - mx)
+                    + (-_2bx * q0 + _2bz * q2) * (_2bx * (q1q2 - q0q3) + _2bz * (q0q1 + q2q3) - my)
+                    + _2bx * q1 * (_2bx * (q0q2 + q1q3) + _2bz * (f(0.5) - q1q1 - q2q2) - mz)
+                )
             r = f(1.0) / np.sqrt(s0 * s0 + s1 * s1 + s2 * s2 + s3 * s3)
             s0, s1, s2, s3 = s0 * r, s1 * r, s2 * r, s3 * r
             qd1, qd2, qd3, qd4 = qd1 - beta * s0, qd2 - beta * s1, qd3 - beta * s2, qd4 - beta * s3

@@ -15,7 +15,6 @@ N_TRIALS_TOTAL = 39
 """Number of trials in the full BROAD dataset; aggregates on fewer say "N of 39 trials"."""
 
 
-
 def trials_note(n: int, total: int = N_TRIALS_TOTAL) -> str:
     """The caveat every aggregate carries when the dataset is incomplete."""
     if n >= total:

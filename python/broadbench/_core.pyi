@@ -8,22 +8,43 @@ def error_angles(est: npt.NDArray[np.float64], reference: npt.NDArray[np.float64
 def trial_rmse(
     est: npt.NDArray[np.float64], reference: npt.NDArray[np.float64], movement: npt.NDArray[np.bool_]
 ) -> tuple[float, float, float]: ...
-def strapdown(gyr: npt.NDArray[np.float64], rate: float, q0: tuple[float, float, float, float]) -> npt.NDArray[np.float64]: ...
+def strapdown(
+    gyr: npt.NDArray[np.float64], rate: float, q0: tuple[float, float, float, float]
+) -> npt.NDArray[np.float64]: ...
 
 # GUO / LIG Kalman filters (crates/py/src/kalman.rs). Grid trials: (gyr, acc, mag, opt_quat, movement, rate).
 _GridTrial = tuple[
-    npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64],
-    npt.NDArray[np.float64], npt.NDArray[np.bool_], float,
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.bool_],
+    float,
 ]
 
 def guo(
-    gyr: npt.NDArray[np.float64], acc: npt.NDArray[np.float64], mag: npt.NDArray[np.float64], rate: float,
-    sigma_gyr: float, sigma_acc: float, sigma_mag: float, q0: tuple[float, float, float, float] | None = None,
+    gyr: npt.NDArray[np.float64],
+    acc: npt.NDArray[np.float64],
+    mag: npt.NDArray[np.float64],
+    rate: float,
+    sigma_gyr: float,
+    sigma_acc: float,
+    sigma_mag: float,
+    q0: tuple[float, float, float, float] | None = None,
 ) -> npt.NDArray[np.float64]: ...
 def lig(
-    gyr: npt.NDArray[np.float64], acc: npt.NDArray[np.float64], mag: npt.NDArray[np.float64], rate: float,
-    c_a: float, c_b: float, sigma_gyr: float, sigma_acc: float, sigma_mag: float, sigma_lin: float,
-    sigma_dist: float, q0: tuple[float, float, float, float] | None = None,
+    gyr: npt.NDArray[np.float64],
+    acc: npt.NDArray[np.float64],
+    mag: npt.NDArray[np.float64],
+    rate: float,
+    c_a: float,
+    c_b: float,
+    sigma_gyr: float,
+    sigma_acc: float,
+    sigma_mag: float,
+    sigma_lin: float,
+    sigma_dist: float,
+    q0: tuple[float, float, float, float] | None = None,
 ) -> npt.NDArray[np.float64]: ...
 def guo_grid(
     trials: list[_GridTrial], settings: npt.NDArray[np.float64], threads: int | None = None
@@ -35,20 +56,38 @@ def lig_grid(
 # x-io Madgwick / Mahony (crates/py/src/lib.rs). Variants: madgwick xio|fixed|fixed64, mahony xio|f64;
 # isa: auto|avx512|avx2|portable|scalar. Grid outputs are (S, T, 3) RMSE in rad.
 def madgwick(
-    gyr: npt.NDArray[np.float64], acc: npt.NDArray[np.float64], mag: npt.NDArray[np.float64], rate: float,
-    beta: float, variant: str = "xio", q0: tuple[float, float, float, float] | None = None,
+    gyr: npt.NDArray[np.float64],
+    acc: npt.NDArray[np.float64],
+    mag: npt.NDArray[np.float64],
+    rate: float,
+    beta: float,
+    variant: str = "xio",
+    q0: tuple[float, float, float, float] | None = None,
 ) -> npt.NDArray[np.float64]: ...
 def mahony(
-    gyr: npt.NDArray[np.float64], acc: npt.NDArray[np.float64], mag: npt.NDArray[np.float64], rate: float,
-    kp: float, ki: float, variant: str = "xio", q0: tuple[float, float, float, float] | None = None,
+    gyr: npt.NDArray[np.float64],
+    acc: npt.NDArray[np.float64],
+    mag: npt.NDArray[np.float64],
+    rate: float,
+    kp: float,
+    ki: float,
+    variant: str = "xio",
+    q0: tuple[float, float, float, float] | None = None,
 ) -> npt.NDArray[np.float64]: ...
 def initial_orientation(acc: tuple[float, float, float], mag: tuple[float, float, float]) -> list[float]: ...
 def cpu_isa() -> str: ...
 def madgwick_grid(
-    trials: list[_GridTrial], beta: npt.NDArray[np.float64], variant: str = "xio", isa: str = "auto",
+    trials: list[_GridTrial],
+    beta: npt.NDArray[np.float64],
+    variant: str = "xio",
+    isa: str = "auto",
     threads: int | None = None,
 ) -> npt.NDArray[np.float64]: ...
 def mahony_grid(
-    trials: list[_GridTrial], kp: npt.NDArray[np.float64], ki: npt.NDArray[np.float64], variant: str = "xio",
-    isa: str = "auto", threads: int | None = None,
+    trials: list[_GridTrial],
+    kp: npt.NDArray[np.float64],
+    ki: npt.NDArray[np.float64],
+    variant: str = "xio",
+    isa: str = "auto",
+    threads: int | None = None,
 ) -> npt.NDArray[np.float64]: ...

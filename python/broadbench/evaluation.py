@@ -53,8 +53,11 @@ def check_estimate(q: np.ndarray, trial: Trial, where: str) -> np.ndarray:
     if q.ndim != 2 or q.shape[1] != 4:
         raise DataError(f"estimate for {trial.name} has shape {q.shape}, expected ({trial.n_samples}, 4)", where=where)
     if len(q) != trial.n_samples:
-        raise DataError(f"estimate for {trial.name} has {len(q)} samples, the trial has {trial.n_samples}",
-                        where=where, hint="estimates need one quaternion per IMU sample")
+        raise DataError(
+            f"estimate for {trial.name} has {len(q)} samples, the trial has {trial.n_samples}",
+            where=where,
+            hint="estimates need one quaternion per IMU sample",
+        )
     if not np.issubdtype(q.dtype, np.number):
         raise DataError(f"estimate for {trial.name} has dtype {q.dtype}, expected float", where=where)
     q = q.astype(np.float64)
@@ -64,20 +67,32 @@ def check_estimate(q: np.ndarray, trial: Trial, where: str) -> np.ndarray:
     norms = np.linalg.norm(q, axis=1)
     if np.abs(norms - 1).max() > 1e-2:
         k = int(np.argmax(np.abs(norms - 1)))
-        raise DataError(f"estimate for {trial.name} is not a unit quaternion at sample {k} (norm {norms[k]:.4f})",
-                        where=where, hint="give unit quaternions, w first")
+        raise DataError(
+            f"estimate for {trial.name} is not a unit quaternion at sample {k} (norm {norms[k]:.4f})",
+            where=where,
+            hint="give unit quaternions, w first",
+        )
     return q
 
 
-def evaluate_estimates(trials: list[Trial], estimates: dict[str, np.ndarray], *, label: str = "estimates",
-                       where: str = "estimates", frame: EarthFrame | str = EarthFrame.ENU,
-                       heading_offset_deg: float = 0.0) -> EvalResult:
+def evaluate_estimates(
+    trials: list[Trial],
+    estimates: dict[str, np.ndarray],
+    *,
+    label: str = "estimates",
+    where: str = "estimates",
+    frame: EarthFrame | str = EarthFrame.ENU,
+    heading_offset_deg: float = 0.0,
+) -> EvalResult:
     """Scores user estimates; every selected trial must have one."""
     scores = {}
     for trial in trials:
         if trial.name not in estimates:
-            raise DataError(f"no estimate for trial {trial.name}", where=where,
-                            hint="name each array after its trial, or select trials with --trials")
+            raise DataError(
+                f"no estimate for trial {trial.name}",
+                where=where,
+                hint="name each array after its trial, or select trials with --trials",
+            )
         q = check_estimate(estimates[trial.name], trial, where)
         q = earth_frame_to_enu(q, frame, heading_offset_deg)
         scores[trial.name] = trial_rmse(q, trial.opt_quat, trial.movement)
@@ -122,7 +137,9 @@ def load_estimates(path: str | Path) -> dict[str, np.ndarray]:
         raise
     except (OSError, ValueError, KeyError, EOFError) as e:
         raise DataError(f"cannot read estimates ({e})", where=str(path)) from None
-    raise DataError(f"unknown estimates file type '{path.suffix}'", where=str(path), hint="use .hdf5, .mat, .npz or a CSV folder")
+    raise DataError(
+        f"unknown estimates file type '{path.suffix}'", where=str(path), hint="use .hdf5, .mat, .npz or a CSV folder"
+    )
 
 
 def _read_csv(path: Path) -> np.ndarray:
@@ -196,9 +213,15 @@ class GridResult:
 
     def failures(self) -> list[dict]:
         """Every non-ok cell with its setting, trial, status and reason."""
-        return [{"params": self.settings[s], "trial": self.trial_names[t], "status": str(self.status[s, t]),
-                 "reason": self.reasons.get((s, t), "")}
-                for s, t in zip(*(a.tolist() for a in np.nonzero(~self.ok)))]
+        return [
+            {
+                "params": self.settings[s],
+                "trial": self.trial_names[t],
+                "status": str(self.status[s, t]),
+                "reason": self.reasons.get((s, t), ""),
+            }
+            for s, t in zip(*(a.tolist() for a in np.nonzero(~self.ok)))
+        ]
 
 
 def expand_grid(grid: dict[str, "list[float]"] | list[dict[str, float]]) -> list[dict[str, float]]:
@@ -283,5 +306,15 @@ def evaluate_grid(trials: list[Trial], algorithm: str, grid, variant: str | None
                 rmse[i, j], status[i, j], reason, runtime[i, j] = evaluate_cell(algo, variant, s, t)
                 if reason:
                     reasons[(i, j)] = reason
-    return GridResult(algorithm, variant, resolved, [t.name for t in trials], rmse, status, reasons, runtime,
-                      version=algo.version, trial_groups={t.name: tuple(t.groups) for t in trials})
+    return GridResult(
+        algorithm,
+        variant,
+        resolved,
+        [t.name for t in trials],
+        rmse,
+        status,
+        reasons,
+        runtime,
+        version=algo.version,
+        trial_groups={t.name: tuple(t.groups) for t in trials},
+    )

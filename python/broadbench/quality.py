@@ -152,7 +152,7 @@ def _events(indices: np.ndarray, merge: int) -> list[int]:
 def _rest_stats(x: np.ndarray, rest: np.ndarray, rate: float, limits: Limits) -> tuple[np.ndarray, np.ndarray, int]:
     """Mean over rest samples and the noise std about each rest phase's mean, per axis."""
     trim = int(limits.rest_trim_s * rate)
-    chunks = [x[a + trim: b - trim] for a, b in runs(rest) if b - a - 2 * trim >= limits.min_rest_s * rate]
+    chunks = [x[a + trim : b - trim] for a, b in runs(rest) if b - a - 2 * trim >= limits.min_rest_s * rate]
     if not chunks:
         return np.full(3, np.nan), np.full(3, np.nan), 0
     allx = np.concatenate(chunks)
@@ -181,13 +181,17 @@ def check_arrays(name: str, rate: float, gyr, acc, mag, opt_quat, movement, limi
 
     bad, warn, notes = [], [], []
     if clipped.any():
-        bad.append(f"{int(clipped.sum())} gyroscope samples at ≥ {limits.clip_fraction:.0%} of ±{limits.gyr_range_dps:g} °/s")
+        bad.append(
+            f"{int(clipped.sum())} gyroscope samples at ≥ {limits.clip_fraction:.0%} of ±{limits.gyr_range_dps:g} °/s"
+        )
     for k in ("gyr", "acc"):
         r = repeated[k]
         if r.fraction > limits.repeat_fraction:
             bad.append(f"{r.fraction:.1%} repeated {k} samples (effective rate {r.effective_rate_hz:.1f} Hz)")
     if repeated["mag"].fraction > limits.repeat_fraction:
-        notes.append(f"{repeated['mag'].fraction:.1%} repeated mag samples (effective rate {repeated['mag'].effective_rate_hz:.1f} Hz)")
+        notes.append(
+            f"{repeated['mag'].fraction:.1%} repeated mag samples (effective rate {repeated['mag'].effective_rate_hz:.1f} Hz)"
+        )
     if spikes:
         warn.append(f"{len(spikes)} OMC orientation spike(s) not matched by the gyroscope")
     if longest_motion > limits.gap_s:
@@ -205,19 +209,33 @@ def check_arrays(name: str, rate: float, gyr, acc, mag, opt_quat, movement, limi
         return [float(x) for x in v]
 
     return TrialQuality(
-        name=name, rate_hz=float(rate), n_samples=n, max_abs_gyr_dps=float(abs_dps.max(initial=0.0)),
-        clipped_samples=int(clipped.sum()), clipped_segments=len(runs(clipped)), repeated=repeated,
-        omc_spikes=len(spikes), omc_spike_samples=spikes, gaps=len(nan_runs), longest_gap_s=float(longest),
-        gap_fraction=float(sum(b - a for a, b in nan_runs) / max(n, 1)), motion_gaps=len(motion_runs),
-        longest_motion_gap_s=float(longest_motion), rest_s=n_rest / rate,
-        gyr_bias_dps=listed(bias), gyr_noise_dps=listed(noise), acc_noise=listed(acc_noise),
-        mag_noise_ut=listed(mag_noise), verdict=verdict, reasons=bad + warn, notes=notes,
+        name=name,
+        rate_hz=float(rate),
+        n_samples=n,
+        max_abs_gyr_dps=float(abs_dps.max(initial=0.0)),
+        clipped_samples=int(clipped.sum()),
+        clipped_segments=len(runs(clipped)),
+        repeated=repeated,
+        omc_spikes=len(spikes),
+        omc_spike_samples=spikes,
+        gaps=len(nan_runs),
+        longest_gap_s=float(longest),
+        gap_fraction=float(sum(b - a for a, b in nan_runs) / max(n, 1)),
+        motion_gaps=len(motion_runs),
+        longest_motion_gap_s=float(longest_motion),
+        rest_s=n_rest / rate,
+        gyr_bias_dps=listed(bias),
+        gyr_noise_dps=listed(noise),
+        acc_noise=listed(acc_noise),
+        mag_noise_ut=listed(mag_noise),
+        verdict=verdict,
+        reasons=bad + warn,
+        notes=notes,
     )
 
 
 def check_trial(trial: Trial, limits: Limits = Limits()) -> TrialQuality:
-    return check_arrays(trial.name, trial.rate, trial.gyr, trial.acc, trial.mag, trial.opt_quat, trial.movement,
-                        limits)
+    return check_arrays(trial.name, trial.rate, trial.gyr, trial.acc, trial.mag, trial.opt_quat, trial.movement, limits)
 
 
 @dataclass(frozen=True)
@@ -246,8 +264,15 @@ def trial_stats(trial: Trial) -> TrialStats:
     if not m.any():
         nan = float("nan")
         return TrialStats(trial.name, trial.groups, 0.0, nan, nan, nan, nan)
-    return TrialStats(trial.name, tuple(trial.groups), trial.motion_s, float(np.sqrt(np.mean(w**2))),
-                      float(np.percentile(w, 99)), float(np.sqrt(np.mean(a**2))), float(np.percentile(np.abs(a), 99)))
+    return TrialStats(
+        trial.name,
+        tuple(trial.groups),
+        trial.motion_s,
+        float(np.sqrt(np.mean(w**2))),
+        float(np.percentile(w, 99)),
+        float(np.sqrt(np.mean(a**2))),
+        float(np.percentile(np.abs(a), 99)),
+    )
 
 
 @dataclass(frozen=True)
@@ -262,8 +287,12 @@ class QualityReport:
         return {v.value: sum(t.verdict == v for t in self.trials) for v in Verdict}
 
     def as_dict(self) -> dict:
-        return {"n_trials": len(self.trials), "n_trials_total": self.n_total, "verdicts": self.counts,
-                "trials": [t.as_dict() for t in self.trials]}
+        return {
+            "n_trials": len(self.trials),
+            "n_trials_total": self.n_total,
+            "verdicts": self.counts,
+            "trials": [t.as_dict() for t in self.trials],
+        }
 
 
 def check_trials(trials: list[Trial], limits: Limits = Limits(), n_total: int | None = None) -> QualityReport:
@@ -281,13 +310,19 @@ class StatsReport:
         for group in ("slow", "fast", "disturbed"):
             members = [s for s in self.trials if group in s.groups]
             if members:
-                out[group] = {k: [min(getattr(s, k) for s in members), max(getattr(s, k) for s in members)]
-                              for k in ("gyr_rms_dps", "gyr_p99_dps", "acc_rms", "acc_p99")}
+                out[group] = {
+                    k: [min(getattr(s, k) for s in members), max(getattr(s, k) for s in members)]
+                    for k in ("gyr_rms_dps", "gyr_p99_dps", "acc_rms", "acc_p99")
+                }
         return out
 
     def as_dict(self) -> dict:
-        return {"n_trials": len(self.trials), "n_trials_total": self.n_total, "ranges": self.ranges(),
-                "trials": [s.as_dict() for s in self.trials]}
+        return {
+            "n_trials": len(self.trials),
+            "n_trials_total": self.n_total,
+            "ranges": self.ranges(),
+            "trials": [s.as_dict() for s in self.trials],
+        }
 
 
 def dataset_stats(trials: list[Trial], n_total: int | None = None) -> StatsReport:

@@ -7,7 +7,11 @@ use crate::quat::{from_rotvec, mul, normalized, Quat};
 /// (the state after the update, as every filter here records it).
 pub fn strapdown(gyr: &[[f64; 3]], rate: f64, q0: &Quat) -> Result<Vec<Quat>, CoreError> {
     if !(rate.is_finite() && rate > 0.0) {
-        return Err(CoreError::BadParameter { name: "rate".into(), value: rate, reason: "must be a positive sampling rate in Hz" });
+        return Err(CoreError::BadParameter {
+            name: "rate".into(),
+            value: rate,
+            reason: "must be a positive sampling rate in Hz",
+        });
     }
     if let Some(index) = first_non_finite(gyr) {
         return Err(CoreError::NonFinite { what: "gyr", index });
@@ -38,6 +42,9 @@ mod tests {
     #[test]
     fn rejects_nan_input() {
         let gyr = vec![[0.0, f64::NAN, 1.0]];
-        assert_eq!(strapdown(&gyr, 100.0, &[1.0, 0.0, 0.0, 0.0]), Err(CoreError::NonFinite { what: "gyr", index: 0 }));
+        assert_eq!(
+            strapdown(&gyr, 100.0, &[1.0, 0.0, 0.0, 0.0]),
+            Err(CoreError::NonFinite { what: "gyr", index: 0 })
+        );
     }
 }

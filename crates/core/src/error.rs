@@ -5,11 +5,19 @@ use std::fmt;
 #[derive(Debug, Clone, PartialEq)]
 pub enum CoreError {
     /// Two arrays that must have one row per sample differ in length.
-    LengthMismatch { what: &'static str, expected: usize, got: usize },
+    LengthMismatch {
+        what: &'static str,
+        expected: usize,
+        got: usize,
+    },
     /// A sample of an input channel is NaN or infinite.
     NonFinite { what: &'static str, index: usize },
     /// A parameter is outside its valid range.
-    BadParameter { name: String, value: f64, reason: &'static str },
+    BadParameter {
+        name: String,
+        value: f64,
+        reason: &'static str,
+    },
 }
 
 impl fmt::Display for CoreError {

@@ -25,9 +25,9 @@ use crate::filters::madgwick::{self, MagRef, Obs};
 use crate::filters::mahony::{self, MahonyParams, MahonyState};
 use crate::filters::{check_gain, check_len, check_rate, enu_to_nwu, initial_orientation, Filter, Imu, NWU_TO_ENU};
 use crate::lanes::Scalar;
-use crate::simd::{self, Lane, Pair, Reg, Simd, V};
 use crate::metrics::{error_angles, reference_valid, RmseAccumulator};
 use crate::quat::{conj, mul, Quat};
+use crate::simd::{self, Lane, Pair, Reg, Simd, V};
 
 /// One trial as the grid needs it: IMU samples, rate, ground truth and the movement mask.
 #[derive(Clone, Copy, Debug)]
@@ -161,13 +161,33 @@ struct Prepared<T> {
 impl<T: Scalar> Prepared<T> {
     fn new(t: &TrialData<'_>) -> Self {
         let cast = |v: &[f64; 3]| v.map(T::from_f64);
-        let samples = (0..t.imu.len()).map(|k| (cast(&t.imu.gyr[k]), Obs::new(cast(&t.imu.acc[k]), cast(&t.imu.mag[k])))).collect();
+        let samples = (0..t.imu.len())
+            .map(|k| (cast(&t.imu.gyr[k]), Obs::new(cast(&t.imu.acc[k]), cast(&t.imu.mag[k]))))
+            .collect();
         // Angles of q_nwu ⊗ r_nwu* equal those of the ENU pair: the two differ by a rotation
         // about the vertical, which keeps |w|, |z| and √(x²+y²).
         let to_nwu = conj(&NWU_TO_ENU);
-        let refs = (0..t.imu.len()).map(|k| if t.counts(k) { mul(&to_nwu, &t.q_ref[k]) } else { [f64::NAN; 4] }.map(T::from_f64)).collect();
-        let q0 = if t.imu.is_empty() { [T::default(); 4] } else { enu_to_nwu(&t.q0()).map(T::from_f64) };
-        Prepared { samples, refs, q0, dt: T::c(1.0) / T::from_f64(t.rate) }
+        let refs = (0..t.imu.len())
+            .map(|k| {
+                if t.counts(k) {
+                    mul(&to_nwu, &t.q_ref[k])
+                } else {
+                    [f64::NAN; 4]
+                }
+                .map(T::from_f64)
+            })
+            .collect();
+        let q0 = if t.imu.is_empty() {
+            [T::default(); 4]
+        } else {
+            enu_to_nwu(&t.q0()).map(T::from_f64)
+        };
+        Prepared {
+            samples,
+            refs,
+            q0,
+            dt: T::c(1.0) / T::from_f64(t.rate),
+        }
     }
 }
 
@@ -182,7 +202,9 @@ trait LaneFilter<X: Lane>: Sync {
 
 /// Parameters of one lane group, padded by repeating the last setting.
 fn lane_values<X: Lane>(values: &[f64], first: usize) -> X {
-    let v: Vec<X::S> = (0..X::N).map(|i| X::S::from_f64(values[(first + i).min(values.len() - 1)])).collect();
+    let v: Vec<X::S> = (0..X::N)
+        .map(|i| X::S::from_f64(values[(first + i).min(values.len() - 1)]))
+        .collect();
     X::load(&v)
 }
 
@@ -218,8 +240,15 @@ impl<X: Lane> LaneFilter<X> for MahonyLanes {
     #[inline(always)]
     fn init(&self, first: usize, q0: [X::S; 4]) -> Self::State {
         let zero = X::splat(X::S::default());
-        let state = MahonyState { q: q0.map(X::splat), integral: [zero; 3] };
-        (state, lane_values(&self.two_kp, first), lane_values(&self.two_ki, first))
+        let state = MahonyState {
+            q: q0.map(X::splat),
+            integral: [zero; 3],
+        };
+        (
+            state,
+            lane_values(&self.two_kp, first),
+            lane_values(&self.two_ki, first),
+        )
     }
     #[inline(always)]
     fn step(&self, s: &mut Self::State, dt: X, g: [X; 3], obs: Obs<X>) {
@@ -276,7 +305,9 @@ fn run_lanes<X: Lane, K: LaneFilter<X>>(k: &K, p: &Prepared<X::S>, first: usize)
             }
         }
     }
-    flat.into_iter().map(|sum_sq| RmseAccumulator { sum_sq, count }.rmse().map(|half| 2.0 * half)).collect()
+    flat.into_iter()
+        .map(|sum_sq| RmseAccumulator { sum_sq, count }.rmse().map(|half| 2.0 * half))
+        .collect()
 }
 
 macro_rules! isa_entry {
@@ -338,11 +369,14 @@ pub fn with_threads<R: Send>(threads: Option<usize>, f: impl FnOnce() -> R + Sen
     match threads {
         None => Ok(f()),
         Some(n) => {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(|_| CoreError::BadParameter {
-                name: "threads".into(),
-                value: n as f64,
-                reason: "cannot start that many worker threads",
-            })?;
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .map_err(|_| CoreError::BadParameter {
+                    name: "threads".into(),
+                    value: n as f64,
+                    reason: "cannot start that many worker threads",
+                })?;
             Ok(pool.install(f))
         }
     }
@@ -403,7 +437,13 @@ macro_rules! dispatch {
 }
 
 /// Madgwick over `betas` on every trial: `(S, T)` RMSE rows in rad.
-pub fn madgwick_grid(trials: &[TrialData<'_>], betas: &[f64], mag_ref: MagRef, precision: Precision, isa: Isa) -> Result<Vec<[f64; 3]>, CoreError> {
+pub fn madgwick_grid(
+    trials: &[TrialData<'_>],
+    betas: &[f64],
+    mag_ref: MagRef,
+    precision: Precision,
+    isa: Isa,
+) -> Result<Vec<[f64; 3]>, CoreError> {
     check_trials(trials)?;
     for &b in betas {
         check_gain("beta", b)?;
@@ -412,12 +452,20 @@ pub fn madgwick_grid(trials: &[TrialData<'_>], betas: &[f64], mag_ref: MagRef, p
     if betas.is_empty() {
         return Ok(Vec::new());
     }
-    let k = MadgwickLanes { beta: betas.to_vec(), mag_ref };
+    let k = MadgwickLanes {
+        beta: betas.to_vec(),
+        mag_ref,
+    };
     Ok(dispatch!(k, trials, betas.len(), isa, precision))
 }
 
 /// Mahony over `(Kp, Ki)` settings on every trial: `(S, T)` RMSE rows in rad.
-pub fn mahony_grid(trials: &[TrialData<'_>], gains: &[(f64, f64)], precision: Precision, isa: Isa) -> Result<Vec<[f64; 3]>, CoreError> {
+pub fn mahony_grid(
+    trials: &[TrialData<'_>],
+    gains: &[(f64, f64)],
+    precision: Precision,
+    isa: Isa,
+) -> Result<Vec<[f64; 3]>, CoreError> {
     check_trials(trials)?;
     for &(kp, ki) in gains {
         MahonyParams { kp, ki }.check()?;
@@ -426,7 +474,10 @@ pub fn mahony_grid(trials: &[TrialData<'_>], gains: &[(f64, f64)], precision: Pr
     if gains.is_empty() {
         return Ok(Vec::new());
     }
-    let k = MahonyLanes { two_kp: gains.iter().map(|g| 2.0 * g.0).collect(), two_ki: gains.iter().map(|g| 2.0 * g.1).collect() };
+    let k = MahonyLanes {
+        two_kp: gains.iter().map(|g| 2.0 * g.0).collect(),
+        two_ki: gains.iter().map(|g| 2.0 * g.1).collect(),
+    };
     Ok(dispatch!(k, trials, gains.len(), isa, precision))
 }
 
@@ -447,21 +498,45 @@ mod tests {
     /// A wobbling sensor with noisy, biased readings and a ground truth that is off by a slowly
     /// varying rotation, NaN for a stretch; the first fifth is rest (not counted).
     fn trial(n: usize, seed: f64) -> Owned {
-        let mut o = Owned { gyr: vec![], acc: vec![], mag: vec![], q_ref: vec![], movement: vec![] };
+        let mut o = Owned {
+            gyr: vec![],
+            acc: vec![],
+            mag: vec![],
+            q_ref: vec![],
+            movement: vec![],
+        };
         for k in 0..n {
             let t = k as f64 / 100.0 + seed;
-            o.gyr.push([0.6 * (1.3 * t).sin() + 0.01, 0.4 * (0.7 * t).cos(), -0.5 * (0.9 * t).sin()]);
-            o.acc.push([0.8 * (1.1 * t).sin(), 0.5 * (0.5 * t).cos(), 9.7 + 0.3 * t.sin()]);
+            o.gyr.push([
+                0.6 * (1.3 * t).sin() + 0.01,
+                0.4 * (0.7 * t).cos(),
+                -0.5 * (0.9 * t).sin(),
+            ]);
+            o.acc
+                .push([0.8 * (1.1 * t).sin(), 0.5 * (0.5 * t).cos(), 9.7 + 0.3 * t.sin()]);
             o.mag.push([18.0 + 3.0 * (0.3 * t).cos(), 4.0 * (0.2 * t).sin(), -40.0]);
             let q = crate::quat::normalized(&[1.0, 0.05 * t.sin(), 0.03 * (2.0 * t).cos(), 0.4 * (0.1 * t).sin()]);
-            o.q_ref.push(if (n / 2..n / 2 + 20).contains(&k) { [f64::NAN; 4] } else { q });
+            o.q_ref.push(if (n / 2..n / 2 + 20).contains(&k) {
+                [f64::NAN; 4]
+            } else {
+                q
+            });
             o.movement.push(k > n / 5);
         }
         o
     }
 
     fn view(o: &Owned) -> TrialData<'_> {
-        TrialData { imu: Imu { gyr: &o.gyr, acc: &o.acc, mag: &o.mag }, rate: 100.0, q_ref: &o.q_ref, movement: &o.movement }
+        TrialData {
+            imu: Imu {
+                gyr: &o.gyr,
+                acc: &o.acc,
+                mag: &o.mag,
+            },
+            rate: 100.0,
+            q_ref: &o.q_ref,
+            movement: &o.movement,
+        }
     }
 
     fn isas() -> Vec<Isa> {
@@ -501,14 +576,22 @@ mod tests {
         // 2 and 1 the scalar kernel's narrower interleaves.
         for n in [37, 21, 5, 2, 1] {
             let betas: Vec<f64> = (0..n).map(|i| 0.01 * i as f64).collect();
-            for (mag_ref, prec) in [(MagRef::Halved, Precision::F32), (MagRef::Fixed, Precision::F32), (MagRef::Fixed, Precision::F64)] {
+            for (mag_ref, prec) in [
+                (MagRef::Halved, Precision::F32),
+                (MagRef::Fixed, Precision::F32),
+                (MagRef::Fixed, Precision::F64),
+            ] {
                 let params: Vec<MadgwickParams> = betas.iter().map(|&beta| MadgwickParams { beta, mag_ref }).collect();
                 let want = match prec {
                     Precision::F32 => grid_scalar::<Madgwick<f32>>(&trials, &params).unwrap(),
                     Precision::F64 => grid_scalar::<Madgwick<f64>>(&trials, &params).unwrap(),
                 };
                 for isa in isas() {
-                    close(&madgwick_grid(&trials, &betas, mag_ref, prec, isa).unwrap(), &want, prec);
+                    close(
+                        &madgwick_grid(&trials, &betas, mag_ref, prec, isa).unwrap(),
+                        &want,
+                        prec,
+                    );
                 }
             }
         }
@@ -529,10 +612,15 @@ mod tests {
     fn empty_and_invalid_grids() {
         let owned = trial(50, 0.0);
         let trials = [view(&owned)];
-        assert!(madgwick_grid(&trials, &[], MagRef::Halved, Precision::F32, Isa::Auto).unwrap().is_empty());
+        assert!(madgwick_grid(&trials, &[], MagRef::Halved, Precision::F32, Isa::Auto)
+            .unwrap()
+            .is_empty());
         assert!(madgwick_grid(&trials, &[f64::NAN], MagRef::Halved, Precision::F32, Isa::Auto).is_err());
         assert!(mahony_grid(&trials, &[(0.5, -1.0)], Precision::F32, Isa::Auto).is_err());
-        let short = Owned { movement: vec![true; 10], ..trial(50, 0.0) };
+        let short = Owned {
+            movement: vec![true; 10],
+            ..trial(50, 0.0)
+        };
         assert!(matches!(
             madgwick_grid(&[view(&short)], &[0.1], MagRef::Halved, Precision::F32, Isa::Auto),
             Err(CoreError::LengthMismatch { what: "movement", .. })

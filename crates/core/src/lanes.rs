@@ -5,7 +5,9 @@
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 /// Arithmetic a filter step needs.
-pub trait Real: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self> {
+pub trait Real:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self>
+{
     /// The constant `v` (filters only use constants exact in `f32`).
     fn c(v: f64) -> Self;
     fn sqrt(self) -> Self;

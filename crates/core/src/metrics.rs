@@ -57,7 +57,13 @@ pub fn error_series(est: &[Quat], reference: &[Quat]) -> Result<Vec<[f64; 3]>, C
     Ok(est
         .iter()
         .zip(reference)
-        .map(|(q, r)| if reference_valid(r) { error_angles(q, r) } else { [f64::NAN; 3] })
+        .map(|(q, r)| {
+            if reference_valid(r) {
+                error_angles(q, r)
+            } else {
+                [f64::NAN; 3]
+            }
+        })
         .collect())
 }
 

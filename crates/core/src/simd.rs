@@ -100,7 +100,9 @@ impl<T: Scalar, const L: usize> Simd for V<T, L> {
     }
     #[inline(always)]
     fn select_gt(self, o: Self, a: Self, b: Self) -> Self {
-        V(std::array::from_fn(|i| if self.0[i] > o.0[i] { a.0[i] } else { b.0[i] }))
+        V(std::array::from_fn(
+            |i| if self.0[i] > o.0[i] { a.0[i] } else { b.0[i] },
+        ))
     }
     #[inline(always)]
     fn abs(self) -> Self {
@@ -426,106 +428,194 @@ mod x86 {
         };
     }
 
-    vector!(F32x16, __m512, f32, 16, _mm512_set1_ps, _mm512_add_ps, _mm512_sub_ps, _mm512_mul_ps, _mm512_div_ps, _mm512_sqrt_ps, _mm512_loadu_ps, _mm512_storeu_ps, {
-        #[inline(always)]
-        fn mul_add(self, b: Self, c: Self) -> Self {
-            F32x16(unsafe { _mm512_fmadd_ps(self.0, b.0, c.0) })
-        }
-        // 14-bit estimates and one Newton step (14 → 28 bits, more than f32's 24).
-        #[inline(always)]
-        fn recip_fast(self) -> Self {
-            unsafe {
-                let y = _mm512_rcp14_ps(self.0);
-                let e = _mm512_fnmadd_ps(self.0, y, _mm512_set1_ps(1.0));
-                F32x16(_mm512_fmadd_ps(y, e, y))
+    vector!(
+        F32x16,
+        __m512,
+        f32,
+        16,
+        _mm512_set1_ps,
+        _mm512_add_ps,
+        _mm512_sub_ps,
+        _mm512_mul_ps,
+        _mm512_div_ps,
+        _mm512_sqrt_ps,
+        _mm512_loadu_ps,
+        _mm512_storeu_ps,
+        {
+            #[inline(always)]
+            fn mul_add(self, b: Self, c: Self) -> Self {
+                F32x16(unsafe { _mm512_fmadd_ps(self.0, b.0, c.0) })
             }
-        }
-        #[inline(always)]
-        fn sqrt_fast(self) -> Self {
-            unsafe {
-                let y = _mm512_rsqrt14_ps(self.0);
-                let half = _mm512_mul_ps(self.0, _mm512_set1_ps(0.5));
-                let y = _mm512_mul_ps(y, _mm512_fnmadd_ps(_mm512_mul_ps(half, y), y, _mm512_set1_ps(1.5)));
-                // rsqrt(0) = ∞ and 0·∞ = NaN: keep 0 there.
-                let positive = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(self.0, _mm512_setzero_ps());
-                F32x16(_mm512_maskz_mul_ps(positive, self.0, y))
-            }
-        }
-    });
-    vector!(F64x8, __m512d, f64, 8, _mm512_set1_pd, _mm512_add_pd, _mm512_sub_pd, _mm512_mul_pd, _mm512_div_pd, _mm512_sqrt_pd, _mm512_loadu_pd, _mm512_storeu_pd, {
-        #[inline(always)]
-        fn mul_add(self, b: Self, c: Self) -> Self {
-            F64x8(unsafe { _mm512_fmadd_pd(self.0, b.0, c.0) })
-        }
-        // 14-bit hardware estimates and two Newton steps (14 → 28 → 56 bits): a few cheap
-        // pipelined instructions instead of the long, unpipelined division and square root.
-        #[inline(always)]
-        fn recip_fast(self) -> Self {
-            unsafe {
-                let one = _mm512_set1_pd(1.0);
-                let mut y = _mm512_rcp14_pd(self.0);
-                for _ in 0..2 {
-                    let e = _mm512_fnmadd_pd(self.0, y, one);
-                    y = _mm512_fmadd_pd(y, e, y);
+            // 14-bit estimates and one Newton step (14 → 28 bits, more than f32's 24).
+            #[inline(always)]
+            fn recip_fast(self) -> Self {
+                unsafe {
+                    let y = _mm512_rcp14_ps(self.0);
+                    let e = _mm512_fnmadd_ps(self.0, y, _mm512_set1_ps(1.0));
+                    F32x16(_mm512_fmadd_ps(y, e, y))
                 }
-                F64x8(y)
             }
-        }
-        #[inline(always)]
-        fn sqrt_fast(self) -> Self {
-            unsafe {
-                let half = _mm512_mul_pd(self.0, _mm512_set1_pd(0.5));
-                let mut y = _mm512_rsqrt14_pd(self.0);
-                for _ in 0..2 {
-                    let e = _mm512_fnmadd_pd(_mm512_mul_pd(half, y), y, _mm512_set1_pd(1.5));
-                    y = _mm512_mul_pd(y, e);
+            #[inline(always)]
+            fn sqrt_fast(self) -> Self {
+                unsafe {
+                    let y = _mm512_rsqrt14_ps(self.0);
+                    let half = _mm512_mul_ps(self.0, _mm512_set1_ps(0.5));
+                    let y = _mm512_mul_ps(y, _mm512_fnmadd_ps(_mm512_mul_ps(half, y), y, _mm512_set1_ps(1.5)));
+                    // rsqrt(0) = ∞ and 0·∞ = NaN: keep 0 there.
+                    let positive = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(self.0, _mm512_setzero_ps());
+                    F32x16(_mm512_maskz_mul_ps(positive, self.0, y))
                 }
-                // rsqrt(0) = ∞ and 0·∞ = NaN: keep 0 there.
-                let positive = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(self.0, _mm512_setzero_pd());
-                F64x8(_mm512_maskz_mul_pd(positive, self.0, y))
             }
         }
-    });
-    vector!(F32x8, __m256, f32, 8, _mm256_set1_ps, _mm256_add_ps, _mm256_sub_ps, _mm256_mul_ps, _mm256_div_ps, _mm256_sqrt_ps, _mm256_loadu_ps, _mm256_storeu_ps, {
-        #[inline(always)]
-        fn mul_add(self, b: Self, c: Self) -> Self {
-            F32x8(unsafe { _mm256_fmadd_ps(self.0, b.0, c.0) })
+    );
+    vector!(
+        F64x8,
+        __m512d,
+        f64,
+        8,
+        _mm512_set1_pd,
+        _mm512_add_pd,
+        _mm512_sub_pd,
+        _mm512_mul_pd,
+        _mm512_div_pd,
+        _mm512_sqrt_pd,
+        _mm512_loadu_pd,
+        _mm512_storeu_pd,
+        {
+            #[inline(always)]
+            fn mul_add(self, b: Self, c: Self) -> Self {
+                F64x8(unsafe { _mm512_fmadd_pd(self.0, b.0, c.0) })
+            }
+            // 14-bit hardware estimates and two Newton steps (14 → 28 → 56 bits): a few cheap
+            // pipelined instructions instead of the long, unpipelined division and square root.
+            #[inline(always)]
+            fn recip_fast(self) -> Self {
+                unsafe {
+                    let one = _mm512_set1_pd(1.0);
+                    let mut y = _mm512_rcp14_pd(self.0);
+                    for _ in 0..2 {
+                        let e = _mm512_fnmadd_pd(self.0, y, one);
+                        y = _mm512_fmadd_pd(y, e, y);
+                    }
+                    F64x8(y)
+                }
+            }
+            #[inline(always)]
+            fn sqrt_fast(self) -> Self {
+                unsafe {
+                    let half = _mm512_mul_pd(self.0, _mm512_set1_pd(0.5));
+                    let mut y = _mm512_rsqrt14_pd(self.0);
+                    for _ in 0..2 {
+                        let e = _mm512_fnmadd_pd(_mm512_mul_pd(half, y), y, _mm512_set1_pd(1.5));
+                        y = _mm512_mul_pd(y, e);
+                    }
+                    // rsqrt(0) = ∞ and 0·∞ = NaN: keep 0 there.
+                    let positive = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(self.0, _mm512_setzero_pd());
+                    F64x8(_mm512_maskz_mul_pd(positive, self.0, y))
+                }
+            }
         }
-    });
-    vector!(F64x4, __m256d, f64, 4, _mm256_set1_pd, _mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd, _mm256_div_pd, _mm256_sqrt_pd, _mm256_loadu_pd, _mm256_storeu_pd, {
-        #[inline(always)]
-        fn mul_add(self, b: Self, c: Self) -> Self {
-            F64x4(unsafe { _mm256_fmadd_pd(self.0, b.0, c.0) })
+    );
+    vector!(
+        F32x8,
+        __m256,
+        f32,
+        8,
+        _mm256_set1_ps,
+        _mm256_add_ps,
+        _mm256_sub_ps,
+        _mm256_mul_ps,
+        _mm256_div_ps,
+        _mm256_sqrt_ps,
+        _mm256_loadu_ps,
+        _mm256_storeu_ps,
+        {
+            #[inline(always)]
+            fn mul_add(self, b: Self, c: Self) -> Self {
+                F32x8(unsafe { _mm256_fmadd_ps(self.0, b.0, c.0) })
+            }
         }
-    });
+    );
+    vector!(
+        F64x4,
+        __m256d,
+        f64,
+        4,
+        _mm256_set1_pd,
+        _mm256_add_pd,
+        _mm256_sub_pd,
+        _mm256_mul_pd,
+        _mm256_div_pd,
+        _mm256_sqrt_pd,
+        _mm256_loadu_pd,
+        _mm256_storeu_pd,
+        {
+            #[inline(always)]
+            fn mul_add(self, b: Self, c: Self) -> Self {
+                F64x4(unsafe { _mm256_fmadd_pd(self.0, b.0, c.0) })
+            }
+        }
+    );
 
     impl F32x16 {
         #[inline(always)]
         fn flip_sign(self) -> Self {
-            unsafe { F32x16(_mm512_castsi512_ps(_mm512_xor_si512(_mm512_castps_si512(self.0), _mm512_set1_epi32(i32::MIN)))) }
+            unsafe {
+                F32x16(_mm512_castsi512_ps(_mm512_xor_si512(
+                    _mm512_castps_si512(self.0),
+                    _mm512_set1_epi32(i32::MIN),
+                )))
+            }
         }
         #[inline(always)]
         fn abs_impl(self) -> Self {
-            unsafe { F32x16(_mm512_castsi512_ps(_mm512_and_si512(_mm512_castps_si512(self.0), _mm512_set1_epi32(i32::MAX)))) }
+            unsafe {
+                F32x16(_mm512_castsi512_ps(_mm512_and_si512(
+                    _mm512_castps_si512(self.0),
+                    _mm512_set1_epi32(i32::MAX),
+                )))
+            }
         }
         #[inline(always)]
         fn select_gt_impl(self, o: Self, a: Self, b: Self) -> Self {
-            unsafe { F32x16(_mm512_mask_blend_ps(_mm512_cmp_ps_mask::<_CMP_GT_OQ>(self.0, o.0), b.0, a.0)) }
+            unsafe {
+                F32x16(_mm512_mask_blend_ps(
+                    _mm512_cmp_ps_mask::<_CMP_GT_OQ>(self.0, o.0),
+                    b.0,
+                    a.0,
+                ))
+            }
         }
     }
 
     impl F64x8 {
         #[inline(always)]
         fn flip_sign(self) -> Self {
-            unsafe { F64x8(_mm512_castsi512_pd(_mm512_xor_si512(_mm512_castpd_si512(self.0), _mm512_set1_epi64(i64::MIN)))) }
+            unsafe {
+                F64x8(_mm512_castsi512_pd(_mm512_xor_si512(
+                    _mm512_castpd_si512(self.0),
+                    _mm512_set1_epi64(i64::MIN),
+                )))
+            }
         }
         #[inline(always)]
         fn abs_impl(self) -> Self {
-            unsafe { F64x8(_mm512_castsi512_pd(_mm512_and_si512(_mm512_castpd_si512(self.0), _mm512_set1_epi64(i64::MAX)))) }
+            unsafe {
+                F64x8(_mm512_castsi512_pd(_mm512_and_si512(
+                    _mm512_castpd_si512(self.0),
+                    _mm512_set1_epi64(i64::MAX),
+                )))
+            }
         }
         #[inline(always)]
         fn select_gt_impl(self, o: Self, a: Self, b: Self) -> Self {
-            unsafe { F64x8(_mm512_mask_blend_pd(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(self.0, o.0), b.0, a.0)) }
+            unsafe {
+                F64x8(_mm512_mask_blend_pd(
+                    _mm512_cmp_pd_mask::<_CMP_GT_OQ>(self.0, o.0),
+                    b.0,
+                    a.0,
+                ))
+            }
         }
     }
 
@@ -581,7 +671,11 @@ mod x86 {
         #[inline(always)]
         fn widen(self, half: usize) -> F64x4 {
             unsafe {
-                let h = if half == 0 { _mm256_castps256_ps128(self.0) } else { _mm256_extractf128_ps::<1>(self.0) };
+                let h = if half == 0 {
+                    _mm256_castps256_ps128(self.0)
+                } else {
+                    _mm256_extractf128_ps::<1>(self.0)
+                };
                 F64x4(_mm256_cvtps_pd(h))
             }
         }
@@ -769,7 +863,11 @@ mod tests {
         };
         for k in 0..200_000 {
             // Uniform values mixed with ones spread over many decades (tiny angles matter most).
-            let (n, d) = if k % 2 == 0 { (next(), next()) } else { (next() * 10f64.powf(-12.0 * next()), next()) };
+            let (n, d) = if k % 2 == 0 {
+                (next(), next())
+            } else {
+                (next() * 10f64.powf(-12.0 * next()), next())
+            };
             let (n, d) = if k % 4 == 1 { (d, n) } else { (n, d) };
             let got = atan2_nonneg(W::splat(n), W::splat(d)).0[0];
             let want = n.atan2(d);
@@ -777,7 +875,10 @@ mod tests {
         }
         assert!(worst < 5e-11, "worst relative error {worst:e}");
         assert_eq!(atan2_nonneg(W::splat(0.0), W::splat(0.0)).0[0], 0.0);
-        assert_eq!(atan2_nonneg(W::splat(1.0), W::splat(0.0)).0[0], std::f64::consts::FRAC_PI_2);
+        assert_eq!(
+            atan2_nonneg(W::splat(1.0), W::splat(0.0)).0[0],
+            std::f64::consts::FRAC_PI_2
+        );
     }
 
     /// RMSE over angles spread up to `2·scale`: the f32 lane `2·atan2` against `f64::atan2` of the
@@ -820,13 +921,26 @@ mod tests {
                 let norm = 0.5 + next();
                 (n[k], d[k]) = ((norm * half.sin()) as f32, (norm * half.cos()) as f32);
             }
-            let exact: f64 = n.iter().zip(&d).map(|(&a, &b)| (2.0 * (a as f64).atan2(b as f64)).powi(2)).sum();
+            let exact: f64 = n
+                .iter()
+                .zip(&d)
+                .map(|(&a, &b)| (2.0 * (a as f64).atan2(b as f64)).powi(2))
+                .sum();
             type Kernel<'a> = Box<dyn Fn(&[f32], &[f32], &mut [f32]) + 'a>;
-            let mut kernels: Vec<(&str, Kernel)> = vec![("portable", Box::new(portable)), ("portable squares", Box::new(portable_squares))];
+            let mut kernels: Vec<(&str, Kernel)> = vec![
+                ("portable", Box::new(portable)),
+                ("portable squares", Box::new(portable_squares)),
+            ];
             #[cfg(target_arch = "x86_64")]
             if is_x86_feature_detected!("avx512f") {
-                kernels.push(("avx512", Box::new(|n: &[f32], d: &[f32], o: &mut [f32]| unsafe { avx512(n, d, o) })));
-                kernels.push(("avx512 squares", Box::new(|n: &[f32], d: &[f32], o: &mut [f32]| unsafe { avx512_squares(n, d, o) })));
+                kernels.push((
+                    "avx512",
+                    Box::new(|n: &[f32], d: &[f32], o: &mut [f32]| unsafe { avx512(n, d, o) }),
+                ));
+                kernels.push((
+                    "avx512 squares",
+                    Box::new(|n: &[f32], d: &[f32], o: &mut [f32]| unsafe { avx512_squares(n, d, o) }),
+                ));
             }
             for (name, kernel) in kernels {
                 let mut out = vec![0f32; n.len()];
@@ -838,7 +952,11 @@ mod tests {
                 let m = n.len() as f64;
                 let diff = ((approx / m).sqrt() - (exact / m).sqrt()).abs().to_degrees();
                 // The bound is 1e-6°; held to 1e-7° (observed ≤ 5.2e-8°, at 178°).
-                assert!(diff <= 1e-7, "{name}, angles up to {}°: RMSE off by {diff:e}°", 2.0 * scale_deg);
+                assert!(
+                    diff <= 1e-7,
+                    "{name}, angles up to {}°: RMSE off by {diff:e}°",
+                    2.0 * scale_deg
+                );
             }
         }
     }
@@ -846,14 +964,22 @@ mod tests {
     #[test]
     fn lane_error_angles_match_scalar_metric() {
         let r = normalized(&[0.9, 0.1, -0.3, 0.2]);
-        for (k, rv) in [[0.0, 0.0, 1e-9], [0.01, -0.02, 0.03], [1.0, 2.0, -0.5], [3.0, 0.0, 0.1]].iter().enumerate() {
+        for (k, rv) in [[0.0, 0.0, 1e-9], [0.01, -0.02, 0.03], [1.0, 2.0, -0.5], [3.0, 0.0, 0.1]]
+            .iter()
+            .enumerate()
+        {
             let q = mul(&from_rotvec(rv), &r);
             let got = error_angles(&q.map(|v| W::splat(v * (1.0 + k as f64))), &r);
             let want = crate::metrics::error_angles(&q, &r);
             for m in 0..3 {
                 // Polynomial bound 5e-11 relative; 1e-15 absolute for the rounding of q ⊗ r*,
                 // which the two implementations order differently.
-                assert!((got[m].0[2] - want[m]).abs() <= 5e-11 * want[m] + 1e-15, "{k} {m}: {:?} vs {}", got[m], want[m]);
+                assert!(
+                    (got[m].0[2] - want[m]).abs() <= 5e-11 * want[m] + 1e-15,
+                    "{k} {m}: {:?} vs {}",
+                    got[m],
+                    want[m]
+                );
             }
         }
     }

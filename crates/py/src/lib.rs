@@ -20,7 +20,10 @@ fn value_error(e: CoreError) -> PyErr {
 fn rows<'a, const D: usize>(arr: &'a PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<&'a [[f64; D]]> {
     let shape = arr.shape();
     if shape[1] != D {
-        return Err(PyValueError::new_err(format!("{what}: has shape ({}, {}), expected (N, {D})", shape[0], shape[1])));
+        return Err(PyValueError::new_err(format!(
+            "{what}: has shape ({}, {}), expected (N, {D})",
+            shape[0], shape[1]
+        )));
     }
     let flat = arr
         .as_slice()
@@ -32,12 +35,18 @@ fn rows<'a, const D: usize>(arr: &'a PyReadonlyArray2<'_, f64>, what: &str) -> P
 fn to_array2<'py, const D: usize>(py: Python<'py>, data: Vec<[f64; D]>) -> Bound<'py, PyArray2<f64>> {
     let n = data.len();
     let flat: Vec<f64> = data.into_iter().flatten().collect();
-    PyArray1::from_vec(py, flat).reshape([n, D]).expect("length is n·D by construction")
+    PyArray1::from_vec(py, flat)
+        .reshape([n, D])
+        .expect("length is n·D by construction")
 }
 
 /// Per-sample [total, heading, inclination] error in rad (N, 3); NaN where the reference is NaN.
 #[pyfunction]
-fn error_angles<'py>(py: Python<'py>, est: PyReadonlyArray2<'py, f64>, reference: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+fn error_angles<'py>(
+    py: Python<'py>,
+    est: PyReadonlyArray2<'py, f64>,
+    reference: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let (e, r) = (rows::<4>(&est, "estimate")?, rows::<4>(&reference, "reference")?);
     let out = py.detach(|| metrics::error_series(e, r)).map_err(value_error)?;
     Ok(to_array2(py, out))
@@ -45,16 +54,28 @@ fn error_angles<'py>(py: Python<'py>, est: PyReadonlyArray2<'py, f64>, reference
 
 /// Trial RMSE [total, heading, inclination] in rad over movement samples with a valid reference.
 #[pyfunction]
-fn trial_rmse<'py>(py: Python<'py>, est: PyReadonlyArray2<'py, f64>, reference: PyReadonlyArray2<'py, f64>, movement: PyReadonlyArray1<'py, bool>) -> PyResult<(f64, f64, f64)> {
+fn trial_rmse<'py>(
+    py: Python<'py>,
+    est: PyReadonlyArray2<'py, f64>,
+    reference: PyReadonlyArray2<'py, f64>,
+    movement: PyReadonlyArray1<'py, bool>,
+) -> PyResult<(f64, f64, f64)> {
     let (e, r) = (rows::<4>(&est, "estimate")?, rows::<4>(&reference, "reference")?);
-    let m = movement.as_slice().map_err(|_| PyValueError::new_err("movement: must be C-contiguous"))?;
+    let m = movement
+        .as_slice()
+        .map_err(|_| PyValueError::new_err("movement: must be C-contiguous"))?;
     let out = py.detach(|| metrics::trial_rmse(e, r, m)).map_err(value_error)?;
     Ok((out[0], out[1], out[2]))
 }
 
 /// Gyroscope strapdown integration from `q0` (N, 4).
 #[pyfunction]
-fn strapdown<'py>(py: Python<'py>, gyr: PyReadonlyArray2<'py, f64>, rate: f64, q0: [f64; 4]) -> PyResult<Bound<'py, PyArray2<f64>>> {
+fn strapdown<'py>(
+    py: Python<'py>,
+    gyr: PyReadonlyArray2<'py, f64>,
+    rate: f64,
+    q0: [f64; 4],
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let g = rows::<3>(&gyr, "gyr")?;
     let out = py.detach(|| baseline::strapdown(g, rate, &q0)).map_err(value_error)?;
     Ok(to_array2(py, out))
@@ -65,7 +86,9 @@ fn madgwick_variant(variant: &str) -> PyResult<(MagRef, Precision)> {
         "xio" => Ok((MagRef::Halved, Precision::F32)),
         "fixed" => Ok((MagRef::Fixed, Precision::F32)),
         "fixed64" => Ok((MagRef::Fixed, Precision::F64)),
-        _ => Err(PyValueError::new_err(format!("madgwick variant '{variant}': expected xio, fixed or fixed64"))),
+        _ => Err(PyValueError::new_err(format!(
+            "madgwick variant '{variant}': expected xio, fixed or fixed64"
+        ))),
     }
 }
 
@@ -73,7 +96,9 @@ fn mahony_variant(variant: &str) -> PyResult<Precision> {
     match variant {
         "xio" => Ok(Precision::F32),
         "f64" => Ok(Precision::F64),
-        _ => Err(PyValueError::new_err(format!("mahony variant '{variant}': expected xio or f64"))),
+        _ => Err(PyValueError::new_err(format!(
+            "mahony variant '{variant}': expected xio or f64"
+        ))),
     }
 }
 
@@ -84,21 +109,40 @@ fn isa_from(name: &str) -> PyResult<Isa> {
         "avx2" => Ok(Isa::Avx2),
         "portable" => Ok(Isa::Portable),
         "scalar" => Ok(Isa::Scalar),
-        _ => Err(PyValueError::new_err(format!("isa '{name}': expected auto, avx512, avx2, portable or scalar"))),
+        _ => Err(PyValueError::new_err(format!(
+            "isa '{name}': expected auto, avx512, avx2, portable or scalar"
+        ))),
     }
 }
 
-type ImuArrays<'py> = (PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, f64>);
+type ImuArrays<'py> = (
+    PyReadonlyArray2<'py, f64>,
+    PyReadonlyArray2<'py, f64>,
+    PyReadonlyArray2<'py, f64>,
+);
 
 fn imu<'a>(a: &'a ImuArrays<'_>) -> PyResult<Imu<'a>> {
-    Ok(Imu { gyr: rows::<3>(&a.0, "gyr")?, acc: rows::<3>(&a.1, "acc")?, mag: rows::<3>(&a.2, "mag")? })
+    Ok(Imu {
+        gyr: rows::<3>(&a.0, "gyr")?,
+        acc: rows::<3>(&a.1, "acc")?,
+        mag: rows::<3>(&a.2, "mag")?,
+    })
 }
 
 /// Madgwick (x-io) over a trial from `q0` (default: the published first-sample orientation), (N, 4) ENU.
 #[pyfunction]
 #[pyo3(signature = (gyr, acc, mag, rate, beta, variant="xio", q0=None))]
 #[allow(clippy::too_many_arguments)]
-fn madgwick<'py>(py: Python<'py>, gyr: PyReadonlyArray2<'py, f64>, acc: PyReadonlyArray2<'py, f64>, mag: PyReadonlyArray2<'py, f64>, rate: f64, beta: f64, variant: &str, q0: Option<[f64; 4]>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+fn madgwick<'py>(
+    py: Python<'py>,
+    gyr: PyReadonlyArray2<'py, f64>,
+    acc: PyReadonlyArray2<'py, f64>,
+    mag: PyReadonlyArray2<'py, f64>,
+    rate: f64,
+    beta: f64,
+    variant: &str,
+    q0: Option<[f64; 4]>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let (mag_ref, precision) = madgwick_variant(variant)?;
     let arrays = (gyr, acc, mag);
     let data = imu(&arrays)?;
@@ -116,7 +160,17 @@ fn madgwick<'py>(py: Python<'py>, gyr: PyReadonlyArray2<'py, f64>, acc: PyReadon
 #[pyfunction]
 #[pyo3(signature = (gyr, acc, mag, rate, kp, ki, variant="xio", q0=None))]
 #[allow(clippy::too_many_arguments)]
-fn mahony<'py>(py: Python<'py>, gyr: PyReadonlyArray2<'py, f64>, acc: PyReadonlyArray2<'py, f64>, mag: PyReadonlyArray2<'py, f64>, rate: f64, kp: f64, ki: f64, variant: &str, q0: Option<[f64; 4]>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+fn mahony<'py>(
+    py: Python<'py>,
+    gyr: PyReadonlyArray2<'py, f64>,
+    acc: PyReadonlyArray2<'py, f64>,
+    mag: PyReadonlyArray2<'py, f64>,
+    rate: f64,
+    kp: f64,
+    ki: f64,
+    variant: &str,
+    q0: Option<[f64; 4]>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let precision = mahony_variant(variant)?;
     let arrays = (gyr, acc, mag);
     let data = imu(&arrays)?;
@@ -143,7 +197,14 @@ fn cpu_isa() -> &'static str {
 }
 
 /// One grid trial: (gyr, acc, mag, opt_quat, movement, rate).
-type GridTrial<'py> = (PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, f64>, PyReadonlyArray2<'py, f64>, PyReadonlyArray1<'py, bool>, f64);
+type GridTrial<'py> = (
+    PyReadonlyArray2<'py, f64>,
+    PyReadonlyArray2<'py, f64>,
+    PyReadonlyArray2<'py, f64>,
+    PyReadonlyArray2<'py, f64>,
+    PyReadonlyArray1<'py, bool>,
+    f64,
+);
 
 fn trial_views<'a>(trials: &'a [GridTrial<'_>]) -> PyResult<Vec<TrialData<'a>>> {
     trials
@@ -151,9 +212,15 @@ fn trial_views<'a>(trials: &'a [GridTrial<'_>]) -> PyResult<Vec<TrialData<'a>>> 
         .enumerate()
         .map(|(i, t)| {
             let name = |f: &str| format!("trial {i} {f}");
-            let movement = t.4.as_slice().map_err(|_| PyValueError::new_err(format!("{}: must be C-contiguous", name("movement"))))?;
+            let movement =
+                t.4.as_slice()
+                    .map_err(|_| PyValueError::new_err(format!("{}: must be C-contiguous", name("movement"))))?;
             Ok(TrialData {
-                imu: Imu { gyr: rows::<3>(&t.0, &name("gyr"))?, acc: rows::<3>(&t.1, &name("acc"))?, mag: rows::<3>(&t.2, &name("mag"))? },
+                imu: Imu {
+                    gyr: rows::<3>(&t.0, &name("gyr"))?,
+                    acc: rows::<3>(&t.1, &name("acc"))?,
+                    mag: rows::<3>(&t.2, &name("mag"))?,
+                },
                 q_ref: rows::<4>(&t.3, &name("opt_quat"))?,
                 movement,
                 rate: t.5,
@@ -162,24 +229,42 @@ fn trial_views<'a>(trials: &'a [GridTrial<'_>]) -> PyResult<Vec<TrialData<'a>>> 
         .collect()
 }
 
-fn to_array3<'py>(py: Python<'py>, rmse: Vec<[f64; 3]>, n_settings: usize, n_trials: usize) -> Bound<'py, PyArray3<f64>> {
+fn to_array3<'py>(
+    py: Python<'py>,
+    rmse: Vec<[f64; 3]>,
+    n_settings: usize,
+    n_trials: usize,
+) -> Bound<'py, PyArray3<f64>> {
     let flat: Vec<f64> = rmse.into_iter().flatten().collect();
-    PyArray1::from_vec(py, flat).reshape([n_settings, n_trials, 3]).expect("S·T·3 values by construction")
+    PyArray1::from_vec(py, flat)
+        .reshape([n_settings, n_trials, 3])
+        .expect("S·T·3 values by construction")
 }
 
 fn values<'a>(a: &'a PyReadonlyArray1<'_, f64>, what: &str) -> PyResult<&'a [f64]> {
-    a.as_slice().map_err(|_| PyValueError::new_err(format!("{what}: must be a C-contiguous float64 vector")))
+    a.as_slice()
+        .map_err(|_| PyValueError::new_err(format!("{what}: must be a C-contiguous float64 vector")))
 }
 
 /// Fused Madgwick grid: RMSE [total, heading, inclination] in rad, shape (len(beta), len(trials), 3).
 #[pyfunction]
 #[pyo3(signature = (trials, beta, variant="xio", isa="auto", threads=None))]
-fn madgwick_grid<'py>(py: Python<'py>, trials: Vec<GridTrial<'py>>, beta: PyReadonlyArray1<'py, f64>, variant: &str, isa: &str, threads: Option<usize>) -> PyResult<Bound<'py, PyArray3<f64>>> {
+fn madgwick_grid<'py>(
+    py: Python<'py>,
+    trials: Vec<GridTrial<'py>>,
+    beta: PyReadonlyArray1<'py, f64>,
+    variant: &str,
+    isa: &str,
+    threads: Option<usize>,
+) -> PyResult<Bound<'py, PyArray3<f64>>> {
     let (mag_ref, precision) = madgwick_variant(variant)?;
     let isa = isa_from(isa)?;
     let views = trial_views(&trials)?;
     let betas = values(&beta, "beta")?;
-    let out = py.detach(|| grid::with_threads(threads, || grid::madgwick_grid(&views, betas, mag_ref, precision, isa))).and_then(|r| r).map_err(value_error)?;
+    let out = py
+        .detach(|| grid::with_threads(threads, || grid::madgwick_grid(&views, betas, mag_ref, precision, isa)))
+        .and_then(|r| r)
+        .map_err(value_error)?;
     Ok(to_array3(py, out, betas.len(), views.len()))
 }
 
@@ -187,16 +272,31 @@ fn madgwick_grid<'py>(py: Python<'py>, trials: Vec<GridTrial<'py>>, beta: PyRead
 #[pyfunction]
 #[pyo3(signature = (trials, kp, ki, variant="xio", isa="auto", threads=None))]
 #[allow(clippy::too_many_arguments)]
-fn mahony_grid<'py>(py: Python<'py>, trials: Vec<GridTrial<'py>>, kp: PyReadonlyArray1<'py, f64>, ki: PyReadonlyArray1<'py, f64>, variant: &str, isa: &str, threads: Option<usize>) -> PyResult<Bound<'py, PyArray3<f64>>> {
+fn mahony_grid<'py>(
+    py: Python<'py>,
+    trials: Vec<GridTrial<'py>>,
+    kp: PyReadonlyArray1<'py, f64>,
+    ki: PyReadonlyArray1<'py, f64>,
+    variant: &str,
+    isa: &str,
+    threads: Option<usize>,
+) -> PyResult<Bound<'py, PyArray3<f64>>> {
     let precision = mahony_variant(variant)?;
     let isa = isa_from(isa)?;
     let views = trial_views(&trials)?;
     let (kp, ki) = (values(&kp, "Kp")?, values(&ki, "Ki")?);
     if kp.len() != ki.len() {
-        return Err(PyValueError::new_err(format!("Ki: has {} values, expected {} like Kp", ki.len(), kp.len())));
+        return Err(PyValueError::new_err(format!(
+            "Ki: has {} values, expected {} like Kp",
+            ki.len(),
+            kp.len()
+        )));
     }
     let gains: Vec<(f64, f64)> = kp.iter().copied().zip(ki.iter().copied()).collect();
-    let out = py.detach(|| grid::with_threads(threads, || grid::mahony_grid(&views, &gains, precision, isa))).and_then(|r| r).map_err(value_error)?;
+    let out = py
+        .detach(|| grid::with_threads(threads, || grid::mahony_grid(&views, &gains, precision, isa)))
+        .and_then(|r| r)
+        .map_err(value_error)?;
     Ok(to_array3(py, out, gains.len(), views.len()))
 }
 

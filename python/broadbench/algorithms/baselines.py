@@ -25,6 +25,14 @@ def triad(trial, variant: str, params: dict) -> np.ndarray:
     return quat_from_matrix(np.stack([east, north, up], axis=1))
 
 
-register(Algorithm("strapdown", "gyroscope strapdown integration from the first ground-truth orientation",
-                   strapdown, uses_mag=False, runs_in="rust", dims="3D"))
+register(
+    Algorithm(
+        "strapdown",
+        "gyroscope strapdown integration from the first ground-truth orientation",
+        strapdown,
+        uses_mag=False,
+        runs_in="rust",
+        dims="3D",
+    )
+)
 register(Algorithm("triad", "accelerometer + magnetometer only (TRIAD per sample, no gyroscope)", triad))

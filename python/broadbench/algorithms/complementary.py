@@ -25,14 +25,32 @@ KP_GRID = tuple(round(0.02 * k, 2) for k in range(1, 101))
 KI_GRID = tuple(round(0.0001 * k, 4) for k in range(0, 41))
 
 MADGWICK_PARAMS = (
-    Param("beta", 0.1, "rad/s", (0.0, 100.0), paper_grid=BETA_GRID,
-          doc="gradient step gain (x-io default 0.1; the paper's best common value 0.12)"),
+    Param(
+        "beta",
+        0.1,
+        "rad/s",
+        (0.0, 100.0),
+        paper_grid=BETA_GRID,
+        doc="gradient step gain (x-io default 0.1; the paper's best common value 0.12)",
+    ),
 )
 MAHONY_PARAMS = (
-    Param("Kp", 0.5, "rad/s", (0.0, 100.0), paper_grid=KP_GRID,
-          doc="proportional gain (x-io default 0.5; the paper's best common value 0.74)"),
-    Param("Ki", 0.0, "rad/s²", (0.0, 100.0), paper_grid=KI_GRID,
-          doc="integral gain of the gyroscope bias estimate, 0 disables it (the paper's best 0.0012)"),
+    Param(
+        "Kp",
+        0.5,
+        "rad/s",
+        (0.0, 100.0),
+        paper_grid=KP_GRID,
+        doc="proportional gain (x-io default 0.5; the paper's best common value 0.74)",
+    ),
+    Param(
+        "Ki",
+        0.0,
+        "rad/s²",
+        (0.0, 100.0),
+        paper_grid=KI_GRID,
+        doc="integral gain of the gyroscope bias estimate, 0 disables it (the paper's best 0.0012)",
+    ),
 )
 
 
@@ -46,8 +64,11 @@ def imu_arrays(trial, check_finite: bool = True) -> tuple[np.ndarray, np.ndarray
             raise DataError(f"field '{field}' has shape {a.shape}, expected (N, 3)", where=where)
         if check_finite and not np.isfinite(a).all():
             k = int(np.argmax(~np.isfinite(a).all(axis=1)))
-            raise DataError(f"field '{field}' has NaN/Inf at sample {k}", where=where,
-                            hint="IMU channels must be finite; repair or drop those samples")
+            raise DataError(
+                f"field '{field}' has NaN/Inf at sample {k}",
+                where=where,
+                hint="IMU channels must be finite; repair or drop those samples",
+            )
         out.append(a)
     if not len(out[0]) == len(out[1]) == len(out[2]):
         raise DataError(f"imu_gyr/imu_acc/imu_mag have {len(out[0])}/{len(out[1])}/{len(out[2])} samples", where=where)
@@ -58,8 +79,15 @@ def grid_trials(trials) -> list[tuple]:
     """Trials as the Rust grid kernels take them: (gyr, acc, mag, opt_quat, movement, rate).
 
     The finiteness check is left to the kernel (it checks before running); see :func:`_run_grid`."""
-    return [(*imu_arrays(t, check_finite=False), np.ascontiguousarray(t.opt_quat, dtype=np.float64),
-             np.ascontiguousarray(t.movement, dtype=bool), float(t.rate)) for t in trials]
+    return [
+        (
+            *imu_arrays(t, check_finite=False),
+            np.ascontiguousarray(t.opt_quat, dtype=np.float64),
+            np.ascontiguousarray(t.movement, dtype=bool),
+            float(t.rate),
+        )
+        for t in trials
+    ]
 
 
 def _run_grid(kernel, trials, *args) -> np.ndarray:
@@ -84,22 +112,44 @@ def mahony(trial, variant: str, params: dict) -> np.ndarray:
     return _core.mahony(*imu_arrays(trial), float(trial.rate), params["Kp"], params["Ki"], variant)
 
 
-def madgwick_grid(trials, variant: str, settings: list[dict], isa: str = "auto", threads: int | None = None) -> np.ndarray:
+def madgwick_grid(
+    trials, variant: str, settings: list[dict], isa: str = "auto", threads: int | None = None
+) -> np.ndarray:
     """(S, T, 3) RMSE in rad of every β on every trial; ``isa``/``threads`` for benchmarks."""
     return _run_grid(_core.madgwick_grid, trials, _column(settings, "beta"), variant, isa, threads)
 
 
-def mahony_grid(trials, variant: str, settings: list[dict], isa: str = "auto", threads: int | None = None) -> np.ndarray:
+def mahony_grid(
+    trials, variant: str, settings: list[dict], isa: str = "auto", threads: int | None = None
+) -> np.ndarray:
     """(S, T, 3) RMSE in rad of every (Kp, Ki) on every trial; ``isa``/``threads`` for benchmarks."""
     return _run_grid(_core.mahony_grid, trials, _column(settings, "Kp"), _column(settings, "Ki"), variant, isa, threads)
 
 
 _VERSION = f"rust-{_core.__version__}"
-register(Algorithm(
-    "madgwick", "Madgwick's gradient-descent AHRS, x-io MadgwickAHRS as the paper ran it (Algorithm A)",
-    madgwick, MADGWICK_PARAMS, ("xio", "fixed", "fixed64"), runs_in="rust", version=f"{_VERSION}/madgwick-1",
-    grid_kernel=madgwick_grid, source="broadbench_core::filters::madgwick"))
-register(Algorithm(
-    "mahony", "Mahony's nonlinear complementary filter, x-io MahonyAHRS as the paper ran it (Algorithm B)",
-    mahony, MAHONY_PARAMS, ("xio", "f64"), runs_in="rust", version=f"{_VERSION}/mahony-1",
-    grid_kernel=mahony_grid, source="broadbench_core::filters::mahony"))
+register(
+    Algorithm(
+        "madgwick",
+        "Madgwick's gradient-descent AHRS, x-io MadgwickAHRS as the paper ran it (Algorithm A)",
+        madgwick,
+        MADGWICK_PARAMS,
+        ("xio", "fixed", "fixed64"),
+        runs_in="rust",
+        version=f"{_VERSION}/madgwick-1",
+        grid_kernel=madgwick_grid,
+        source="broadbench_core::filters::madgwick",
+    )
+)
+register(
+    Algorithm(
+        "mahony",
+        "Mahony's nonlinear complementary filter, x-io MahonyAHRS as the paper ran it (Algorithm B)",
+        mahony,
+        MAHONY_PARAMS,
+        ("xio", "f64"),
+        runs_in="rust",
+        version=f"{_VERSION}/mahony-1",
+        grid_kernel=mahony_grid,
+        source="broadbench_core::filters::mahony",
+    )
+)

@@ -44,7 +44,9 @@ def kernel_trials(trials) -> list[tuple]:
 
 
 def _settings_array(settings: list[dict], order: tuple[str, ...]) -> np.ndarray:
-    return np.ascontiguousarray([[s[name] for name in order] for s in settings], dtype=np.float64).reshape(-1, len(order))
+    return np.ascontiguousarray([[s[name] for name in order] for s in settings], dtype=np.float64).reshape(
+        -1, len(order)
+    )
 
 
 def guo(trial, variant: str, params: dict) -> np.ndarray:
@@ -65,6 +67,7 @@ def lig_grid(trials, variant: str, settings: list[dict]) -> np.ndarray:
 
 # --- NumPy references ----------------------------------------------------------------------------
 
+
 def _triad(up: np.ndarray, mag: np.ndarray) -> np.ndarray | None:
     n_up = np.linalg.norm(up)
     if n_up == 0:
@@ -80,9 +83,13 @@ def _triad(up: np.ndarray, mag: np.ndarray) -> np.ndarray | None:
 
 def _rotation(q: np.ndarray) -> np.ndarray:
     w, x, y, z = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def guo_xi(q: np.ndarray) -> np.ndarray:
@@ -110,8 +117,9 @@ def guo_measurement(acc: np.ndarray, mag: np.ndarray, prior: np.ndarray):
     return q, 0.5 * right @ big_m
 
 
-def guo_numpy(gyr, acc, mag, rate: float, q0, sigma_gyr: float, sigma_acc: float, sigma_mag: float,
-              p0: float = 1e-2) -> np.ndarray:
+def guo_numpy(
+    gyr, acc, mag, rate: float, q0, sigma_gyr: float, sigma_acc: float, sigma_mag: float, p0: float = 1e-2
+) -> np.ndarray:
     """Reference GUO: one predict + update per sample from ``q0`` with P₀ = p0·I."""
     dt = 1.0 / rate
     q, p = np.asarray(q0, float) / np.linalg.norm(q0), np.eye(4) * p0
@@ -142,8 +150,9 @@ def _skew(v):
     return np.array([[0, -z, y], [z, 0, -x], [-y, x, 0]])
 
 
-def lig_numpy(gyr, acc, mag, rate: float, q0, c_a, c_b, sigma_gyr, sigma_acc, sigma_mag, sigma_lin,
-              sigma_dist) -> np.ndarray:
+def lig_numpy(
+    gyr, acc, mag, rate: float, q0, c_a, c_b, sigma_gyr, sigma_acc, sigma_mag, sigma_lin, sigma_dist
+) -> np.ndarray:
     """Reference LIG: two 6-state linear KFs (state [v; d], H = [I I]) and TRIAD."""
     from scipy.spatial.transform import Rotation
 
@@ -179,9 +188,31 @@ def lig_numpy(gyr, acc, mag, rate: float, q0, c_a, c_b, sigma_gyr, sigma_acc, si
 
 
 _VERSION = f"rust-{_core.__version__}"
-register(Algorithm("guo", "GUO: Guo et al.'s fast Kalman filter (quaternion state, TRIAD measurement with a dynamic "
-                   "magnetic reference; the paper's Algorithm D)", guo, GUO_PARAMS, ("9D",), runs_in="rust",
-                   version=f"{_VERSION}/guo-1", grid_kernel=guo_grid, source="broadbench_core::filters::guo"))
-register(Algorithm("lig", "LIG: Ligorio & Sabatini's Kalman filter with a dynamic inclinometer (two linear 6-state "
-                   "filters + TRIAD; the paper's Algorithm C)", lig, LIG_PARAMS, ("9D",), runs_in="rust",
-                   version=f"{_VERSION}/lig-1", grid_kernel=lig_grid, source="broadbench_core::filters::lig"))
+register(
+    Algorithm(
+        "guo",
+        "GUO: Guo et al.'s fast Kalman filter (quaternion state, TRIAD measurement with a dynamic "
+        "magnetic reference; the paper's Algorithm D)",
+        guo,
+        GUO_PARAMS,
+        ("9D",),
+        runs_in="rust",
+        version=f"{_VERSION}/guo-1",
+        grid_kernel=guo_grid,
+        source="broadbench_core::filters::guo",
+    )
+)
+register(
+    Algorithm(
+        "lig",
+        "LIG: Ligorio & Sabatini's Kalman filter with a dynamic inclinometer (two linear 6-state "
+        "filters + TRIAD; the paper's Algorithm C)",
+        lig,
+        LIG_PARAMS,
+        ("9D",),
+        runs_in="rust",
+        version=f"{_VERSION}/lig-1",
+        grid_kernel=lig_grid,
+        source="broadbench_core::filters::lig",
+    )
+)

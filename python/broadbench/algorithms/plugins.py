@@ -32,9 +32,17 @@ ENTRY_POINT_GROUP = "broadbench.algorithms"
 _ATTR = "__broadbench_algorithm__"
 
 
-def algorithm(name: str | None = None, *, params: Iterable[Param] = (), variants: tuple[str, ...] = ("default",),
-              dims: Dims = "9D", description: str = "", version: str | None = None, slow: bool | None = None,
-              register: bool = True) -> Callable:
+def algorithm(
+    name: str | None = None,
+    *,
+    params: Iterable[Param] = (),
+    variants: tuple[str, ...] = ("default",),
+    dims: Dims = "9D",
+    description: str = "",
+    version: str | None = None,
+    slow: bool | None = None,
+    register: bool = True,
+) -> Callable:
     """Decorator turning an estimate function or an ``update`` class into a registered algorithm.
 
     The decorated object is returned unchanged (still callable as before), with the
@@ -42,8 +50,16 @@ def algorithm(name: str | None = None, *, params: Iterable[Param] = (), variants
     """
 
     def wrap(obj):
-        algo = as_algorithm(obj, name or _default_name(obj), params=tuple(params), variants=variants, dims=dims,
-                            description=description, version=version, slow=slow)
+        algo = as_algorithm(
+            obj,
+            name or _default_name(obj),
+            params=tuple(params),
+            variants=variants,
+            dims=dims,
+            description=description,
+            version=version,
+            slow=slow,
+        )
         setattr(obj, _ATTR, algo)
         if register:
             from broadbench.algorithms.registry import register as add
@@ -58,9 +74,17 @@ def _default_name(obj) -> str:
     return f"{obj.__module__}:{obj.__qualname__}"
 
 
-def as_algorithm(obj, name: str, *, params: tuple[Param, ...] = (), variants: tuple[str, ...] = ("default",),
-                 dims: Dims = "9D", description: str = "", version: str | None = None,
-                 slow: bool | None = None) -> Algorithm:
+def as_algorithm(
+    obj,
+    name: str,
+    *,
+    params: tuple[Param, ...] = (),
+    variants: tuple[str, ...] = ("default",),
+    dims: Dims = "9D",
+    description: str = "",
+    version: str | None = None,
+    slow: bool | None = None,
+) -> Algorithm:
     """Wraps an :class:`Algorithm`, a decorated object, a function or an ``update`` class."""
     if isinstance(obj, Algorithm):
         return obj
@@ -78,9 +102,19 @@ def as_algorithm(obj, name: str, *, params: tuple[Param, ...] = (), variants: tu
     # Execution workers import the estimator's module to re-register the algorithm: point it at the user's.
     estimator.__module__ = obj.__module__
     doc = description or (inspect.getdoc(obj) or "").split("\n", 1)[0] or f"plugin {name}"
-    return Algorithm(name, doc, estimator, params=specs, variants=tuple(variants), uses_mag=dims == "9D",
-                     runs_in="plugin", version=version or _source_version(obj), dims=dims,
-                     slow=is_class if slow is None else slow, source=_default_name(obj))
+    return Algorithm(
+        name,
+        doc,
+        estimator,
+        params=specs,
+        variants=tuple(variants),
+        uses_mag=dims == "9D",
+        runs_in="plugin",
+        version=version or _source_version(obj),
+        dims=dims,
+        slow=is_class if slow is None else slow,
+        source=_default_name(obj),
+    )
 
 
 def _param_specs(name: str, fn, given: tuple[Param, ...], skip: set[str]) -> tuple[Param, ...]:
@@ -94,13 +128,17 @@ def _param_specs(name: str, fn, given: tuple[Param, ...], skip: set[str]) -> tup
         if p.name in by_name:
             specs.append(by_name.pop(p.name))
         elif p.default is inspect.Parameter.empty:
-            raise SelectionError(f"plugin '{name}': parameter '{p.name}' has no default",
-                                 hint=f"give it a default or pass params=[Param('{p.name}', default, ...)]")
+            raise SelectionError(
+                f"plugin '{name}': parameter '{p.name}' has no default",
+                hint=f"give it a default or pass params=[Param('{p.name}', default, ...)]",
+            )
         else:
             specs.append(Param(p.name, float(p.default), bounds=(-np.inf, np.inf)))
     if by_name:
-        raise SelectionError(f"plugin '{name}': Param(s) {sorted(by_name)} are not arguments of "
-                             f"{getattr(fn, '__qualname__', fn)}", hint="declare them after '*' in the signature")
+        raise SelectionError(
+            f"plugin '{name}': Param(s) {sorted(by_name)} are not arguments of {getattr(fn, '__qualname__', fn)}",
+            hint="declare them after '*' in the signature",
+        )
     return tuple(specs)
 
 
@@ -145,8 +183,10 @@ def resolve_reference(reference: str, register: Callable[[Algorithm], Algorithm]
     try:
         module = importlib.import_module(module_name)
     except ImportError as e:
-        raise SelectionError(f"plugin module '{module_name}' cannot be imported ({e})",
-                             hint="install it or run from the folder that holds it (it must be on sys.path)") from None
+        raise SelectionError(
+            f"plugin module '{module_name}' cannot be imported ({e})",
+            hint="install it or run from the folder that holds it (it must be on sys.path)",
+        ) from None
     obj = module
     for part in attr.split("."):
         if not hasattr(obj, part):

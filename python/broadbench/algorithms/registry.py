@@ -47,9 +47,12 @@ def get(name: str) -> Algorithm:
     except KeyError:
         if name in _BROKEN:
             raise SelectionError(f"plugin algorithm '{name}' failed to load: {_BROKEN[name]}") from None
-        raise SelectionError(f"unknown algorithm '{name}'",
-                             hint="known: " + ", ".join(algorithm_names())
-                             + " (see `broadbench algorithms`), or give a plugin as module:function") from None
+        raise SelectionError(
+            f"unknown algorithm '{name}'",
+            hint="known: "
+            + ", ".join(algorithm_names())
+            + " (see `broadbench algorithms`), or give a plugin as module:function",
+        ) from None
 
 
 def algorithm_names() -> list[str]:

@@ -40,8 +40,15 @@ class Param:
         return value
 
     def to_json(self) -> dict:
-        return {"name": self.name, "default": self.default, "unit": self.unit, "bounds": list(self.bounds),
-                "scale": self.scale, "paper_grid": list(self.paper_grid) if self.paper_grid else None, "doc": self.doc}
+        return {
+            "name": self.name,
+            "default": self.default,
+            "unit": self.unit,
+            "bounds": list(self.bounds),
+            "scale": self.scale,
+            "paper_grid": list(self.paper_grid) if self.paper_grid else None,
+            "doc": self.doc,
+        }
 
 
 @dataclass(frozen=True)
@@ -104,8 +111,9 @@ class Algorithm:
     def resolve(self, variant: str | None, params: dict[str, float]) -> tuple[str, dict[str, float]]:
         variant = variant or self.default_variant
         if variant not in self.variants:
-            raise SelectionError(f"algorithm '{self.name}' has no variant '{variant}'",
-                                 hint="its variants: " + ", ".join(self.variants))
+            raise SelectionError(
+                f"algorithm '{self.name}' has no variant '{variant}'", hint="its variants: " + ", ".join(self.variants)
+            )
         values = {p.name: p.default for p in self.params}
         for k, v in params.items():
             values[k] = self.param(k).check(v)
@@ -120,10 +128,16 @@ class Algorithm:
 
     def to_json(self) -> dict:
         return {
-            "name": self.name, "description": self.description, "version": self.version,
-            "runs_in": self.runs_in, "source": self.source, "slow": self.slow,
-            "variants": [{"name": v, "dims": self.dims_of(v), "heading_meaningless": self.heading_meaningless(v)}
-                         for v in self.variants],
+            "name": self.name,
+            "description": self.description,
+            "version": self.version,
+            "runs_in": self.runs_in,
+            "source": self.source,
+            "slow": self.slow,
+            "variants": [
+                {"name": v, "dims": self.dims_of(v), "heading_meaningless": self.heading_meaningless(v)}
+                for v in self.variants
+            ],
             "params": [p.to_json() for p in self.params],
             "fused_grid_kernel": self.grid_kernel is not None,
         }

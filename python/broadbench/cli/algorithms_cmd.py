@@ -22,7 +22,9 @@ def _param_text(p) -> str:
 
 
 def algorithms(
-    names: Annotated[Optional[list[str]], typer.Argument(help="only these (registered names or module:function plugins)")] = None,
+    names: Annotated[
+        Optional[list[str]], typer.Argument(help="only these (registered names or module:function plugins)")
+    ] = None,
     json: JsonOpt = False,
 ) -> None:
     """List registered algorithms: variants (6D ones have meaningless heading), parameters, where they run."""
@@ -33,9 +35,20 @@ def algorithms(
     rows = []
     for a in cat.algorithms:
         variants = " ".join(v + ("*" if a.heading_meaningless(v) else "") for v in a.variants)
-        rows.append([a.name, variants, a.runs_in + (" (slow)" if a.slow else ""), a.version,
-                     "; ".join(_param_text(p) for p in a.params) or "—"])
-    print_table("Registered algorithms", ["name", "variants", "runs in", "version", "parameters: default \\[bounds] scale"],
-                rows, caption="* 6D variant: heading is relative to an arbitrary start, heading/total errors are shown as —")
+        rows.append(
+            [
+                a.name,
+                variants,
+                a.runs_in + (" (slow)" if a.slow else ""),
+                a.version,
+                "; ".join(_param_text(p) for p in a.params) or "—",
+            ]
+        )
+    print_table(
+        "Registered algorithms",
+        ["name", "variants", "runs in", "version", "parameters: default \\[bounds] scale"],
+        rows,
+        caption="* 6D variant: heading is relative to an arbitrary start, heading/total errors are shown as —",
+    )
     for name, reason in cat.broken.items():
         console.print(f"[yellow]plugin {name} failed to load:[/yellow] {reason}", highlight=False)

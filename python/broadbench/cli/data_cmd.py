@@ -16,13 +16,24 @@ app = typer.Typer(help="The BROAD dataset: list, inspect, download and check.", 
 
 
 def _entry_summary(ds: Dataset, entry) -> dict:
-    out = {"name": entry.name, "present": entry.present, "groups": list(entry.groups),
-           "description": entry.description, "formats": sorted(entry.files),
-           "duration_s": None, "motion_s": None}
+    out = {
+        "name": entry.name,
+        "present": entry.present,
+        "groups": list(entry.groups),
+        "description": entry.description,
+        "formats": sorted(entry.files),
+        "duration_s": None,
+        "motion_s": None,
+    }
     if entry.present:
         t = ds.load(entry)
-        out.update(duration_s=round(t.duration_s, 3), motion_s=round(t.motion_s, 3), n_samples=t.n_samples,
-                   rate_hz=t.rate, path=str(entry.path()))
+        out.update(
+            duration_s=round(t.duration_s, 3),
+            motion_s=round(t.motion_s, 3),
+            n_samples=t.n_samples,
+            rate_hz=t.rate,
+            path=str(entry.path()),
+        )
     return out
 
 
@@ -38,17 +49,25 @@ def list_(data: DataOpt = None, trials: TrialsOpt = None, json: JsonOpt = False)
     print_table(
         f"BROAD trials in {ds.root}",
         ["trial", "present", "formats", "duration [s]", "motion [s]", "groups"],
-        [[r["name"], "yes" if r["present"] else "missing", ",".join(r["formats"]) or "—",
-          r["duration_s"] if r["duration_s"] is not None else float("nan"),
-          r["motion_s"] if r["motion_s"] is not None else float("nan"),
-          " ".join(g for g in r["groups"] if g != "all_trials")] for r in rows],
+        [
+            [
+                r["name"],
+                "yes" if r["present"] else "missing",
+                ",".join(r["formats"]) or "—",
+                r["duration_s"] if r["duration_s"] is not None else float("nan"),
+                r["motion_s"] if r["motion_s"] is not None else float("nan"),
+                " ".join(g for g in r["groups"] if g != "all_trials"),
+            ]
+            for r in rows
+        ],
         caption=f"{n_present} present: {trials_note(n_present, ds.n_total)}",
     )
 
 
 @app.command("info")
-def info(trial: Annotated[str, typer.Argument(help="trial name or number")], data: DataOpt = None,
-         json: JsonOpt = False) -> None:
+def info(
+    trial: Annotated[str, typer.Argument(help="trial name or number")], data: DataOpt = None, json: JsonOpt = False
+) -> None:
     """Details of one trial."""
     ds = Dataset.open(data)
     entries = ds.select(trial)
@@ -78,7 +97,9 @@ def fetch_(
     data: DataOpt = None,
     format: Annotated[_Format, typer.Option("--format", help="which copy of each trial to download")] = _Format.hdf5,
     trials: TrialsOpt = None,
-    base_url: Annotated[Optional[str], typer.Option("--base-url", help="mirror of the BROAD repository (raw files)")] = None,
+    base_url: Annotated[
+        Optional[str], typer.Option("--base-url", help="mirror of the BROAD repository (raw files)")
+    ] = None,
     json: JsonOpt = False,
 ) -> None:
     """Download BROAD (trials.json + trial files), verifying each file's git blob SHA-1; resumable."""
@@ -88,8 +109,16 @@ def fetch_(
 
     dest = resolve_data_dir(data)
     formats = ("hdf5", "mat") if format is _Format.both else (format.value,)
-    with Progress("[progress.description]{task.description}", BarColumn(), DownloadColumn(), TransferSpeedColumn(),
-                  TimeRemainingColumn(), console=err_console, disable=json, transient=False) as bar:
+    with Progress(
+        "[progress.description]{task.description}",
+        BarColumn(),
+        DownloadColumn(),
+        TransferSpeedColumn(),
+        TimeRemainingColumn(),
+        console=err_console,
+        disable=json,
+        transient=False,
+    ) as bar:
         tasks: dict[str, int] = {}
 
         def progress(path: str, n: int, size: int | None) -> None:
@@ -105,8 +134,10 @@ def fetch_(
     if json:
         print_json(report.to_json())
     else:
-        console.print(f"{dest}: {len(report.downloaded)} downloaded, {len(report.already_present)} already present "
-                      f"and verified, {len(report.failed)} failed")
+        console.print(
+            f"{dest}: {len(report.downloaded)} downloaded, {len(report.already_present)} already present "
+            f"and verified, {len(report.failed)} failed"
+        )
         for path, reason in report.failed.items():
             err_console.print(f"[red]failed:[/red] {reason}", highlight=False)
     if not report.ok:
@@ -123,7 +154,11 @@ def verify(data: DataOpt = None, json: JsonOpt = False) -> None:
     if json:
         print_json(status)
     else:
-        print_table(f"integrity of {root}", ["file", "status"], sorted(status.items()),
-                    caption=f"{sum(v == 'ok' for v in status.values())} of {len(status)} files verified")
+        print_table(
+            f"integrity of {root}",
+            ["file", "status"],
+            sorted(status.items()),
+            caption=f"{sum(v == 'ok' for v in status.values())} of {len(status)} files verified",
+        )
     if any(v != "ok" for v in status.values()):
         raise typer.Exit(2)

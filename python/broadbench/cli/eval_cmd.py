@@ -22,19 +22,28 @@ def register(app: typer.Typer) -> None:
 
 
 def eval_(
-    algorithms: Annotated[Optional[list[str]], typer.Argument(help="registered algorithms (see `broadbench algorithms`)")] = None,
+    algorithms: Annotated[
+        Optional[list[str]], typer.Argument(help="registered algorithms (see `broadbench algorithms`)")
+    ] = None,
     param: ParamOpt = None,
     variant: VariantOpt = None,
-    estimates: Annotated[Optional[Path], typer.Option("--estimates", help="HDF5/MAT/NPZ with one (N,4) array per trial, or a folder of <trial>.csv")] = None,
+    estimates: Annotated[
+        Optional[Path],
+        typer.Option("--estimates", help="HDF5/MAT/NPZ with one (N,4) array per trial, or a folder of <trial>.csv"),
+    ] = None,
     frame: Annotated[EarthFrame, typer.Option("--frame", help="earth frame of --estimates")] = EarthFrame.ENU,
-    heading_offset: Annotated[float, typer.Option("--heading-offset", help="rotate --estimates about the vertical by DEG")] = 0.0,
+    heading_offset: Annotated[
+        float, typer.Option("--heading-offset", help="rotate --estimates about the vertical by DEG")
+    ] = 0.0,
     data: DataOpt = None,
     trials: TrialsOpt = None,
     json: JsonOpt = False,
 ) -> None:
     """RMSE (total, heading, inclination) per trial and the mean over trials."""
     if not algorithms and estimates is None:
-        raise SelectionError("nothing to evaluate", hint="name an algorithm (e.g. `broadbench eval madgwick`) or give --estimates FILE")
+        raise SelectionError(
+            "nothing to evaluate", hint="name an algorithm (e.g. `broadbench eval madgwick`) or give --estimates FILE"
+        )
     ds = Dataset.open(data)
     selected = ds.trials(trials)
     results: list[EvalResult] = []
@@ -42,8 +51,16 @@ def eval_(
     for name in algorithms or []:
         results.append(evaluate_algorithm(selected, name, variant, **params))
     if estimates is not None:
-        results.append(evaluate_estimates(selected, load_estimates(estimates), label=estimates.name,
-                                          where=str(estimates), frame=frame, heading_offset_deg=heading_offset))
+        results.append(
+            evaluate_estimates(
+                selected,
+                load_estimates(estimates),
+                label=estimates.name,
+                where=str(estimates),
+                frame=frame,
+                heading_offset_deg=heading_offset,
+            )
+        )
     for r in results:
         r.n_trials_total = ds.n_total
     if json:
@@ -58,5 +75,10 @@ def print_results_table(results: list[EvalResult]) -> None:
     rows = [[n] + [r.trials[n][m] for r in results for m in METRICS] for n in names]
     n = results[0].n_trials
     footer = [[f"mean ({n} of {results[0].n_trials_total})"] + [r.mean[m] for r in results for m in METRICS]]
-    print_table("RMSE [°] over motion phases (total / heading / inclination)", columns, rows, footer_rows=footer,
-                caption=f"mean over {trials_note(n, results[0].n_trials_total)}")
+    print_table(
+        "RMSE [°] over motion phases (total / heading / inclination)",
+        columns,
+        rows,
+        footer_rows=footer,
+        caption=f"mean over {trials_note(n, results[0].n_trials_total)}",
+    )

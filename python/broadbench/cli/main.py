@@ -15,8 +15,13 @@ from broadbench.cli import prep_cmd, quality_cmd
 from broadbench.cli.output import err_console
 from broadbench.errors import BroadbenchError
 
-app = typer.Typer(name="broadbench", help="BROAD benchmark for robust inertial orientation estimation.",
-                  no_args_is_help=True, pretty_exceptions_enable=False, add_completion=False)
+app = typer.Typer(
+    name="broadbench",
+    help="BROAD benchmark for robust inertial orientation estimation.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+)
 _state = {"debug": False}
 
 

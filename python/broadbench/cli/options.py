@@ -9,9 +9,13 @@ import typer
 
 from broadbench.errors import SelectionError
 
-DataOpt = Annotated[Optional[Path], typer.Option("--data", help="BROAD folder (default: $BROADBENCH_DATA, then the user data dir)")]
+DataOpt = Annotated[
+    Optional[Path], typer.Option("--data", help="BROAD folder (default: $BROADBENCH_DATA, then the user data dir)")
+]
 JsonOpt = Annotated[bool, typer.Option("--json", help="print one JSON document instead of tables")]
-TrialsOpt = Annotated[Optional[str], typer.Option("--trials", help="selection: names, numbers, 24-31, globs, group:NAME")]
+TrialsOpt = Annotated[
+    Optional[str], typer.Option("--trials", help="selection: names, numbers, 24-31, globs, group:NAME")
+]
 ParamOpt = Annotated[Optional[list[str]], typer.Option("--param", "-p", help="parameter NAME=VALUE (repeatable)")]
 VariantOpt = Annotated[Optional[str], typer.Option("--variant", help="algorithm variant")]
 

@@ -20,8 +20,14 @@ def fmt(value: float, digits: int = 3) -> str:
     return "—" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}"
 
 
-def print_table(title: str, columns: Sequence[str], rows: Iterable[Sequence], *, caption: str | None = None,
-                footer_rows: Iterable[Sequence] = ()) -> None:
+def print_table(
+    title: str,
+    columns: Sequence[str],
+    rows: Iterable[Sequence],
+    *,
+    caption: str | None = None,
+    footer_rows: Iterable[Sequence] = (),
+) -> None:
     table = Table(title=title, caption=caption, show_lines=False)
     for i, c in enumerate(columns):
         table.add_column(c, justify="left" if i == 0 else "right")

@@ -20,8 +20,9 @@ from broadbench.search.summary import N_BOOTSTRAP
 StoreOpt = Annotated[Path, typer.Option("--store", help="results store (SQLite) written by `broadbench search`")]
 
 
-plot_app = typer.Typer(help="Single figures that need a fresh run (the report only reads the store).",
-                       no_args_is_help=True)
+plot_app = typer.Typer(
+    help="Single figures that need a fresh run (the report only reads the store).", no_args_is_help=True
+)
 
 
 def register(app: typer.Typer) -> None:
@@ -36,9 +37,15 @@ def _command_line() -> str:
 def report(
     output: Annotated[Path, typer.Option("--output", "-o", help="folder for report.html, figures/ and tables/")],
     store: StoreOpt = Path("broadbench-results.sqlite"),
-    algorithms: Annotated[Optional[list[str]], typer.Option(
-        "--algorithms", "-a", help="ALGO or ALGO@VARIANT, repeatable or comma-separated (default: all stored)")] = None,
-    formats: Annotated[str, typer.Option("--formats", help="figure files to write: any of pdf,svg,png")] = "pdf,svg,png",
+    algorithms: Annotated[
+        Optional[list[str]],
+        typer.Option(
+            "--algorithms", "-a", help="ALGO or ALGO@VARIANT, repeatable or comma-separated (default: all stored)"
+        ),
+    ] = None,
+    formats: Annotated[
+        str, typer.Option("--formats", help="figure files to write: any of pdf,svg,png")
+    ] = "pdf,svg,png",
     seed: SeedOpt = 0,
     bootstrap: BootstrapOpt = N_BOOTSTRAP,
     data: DataOpt = None,
@@ -51,14 +58,17 @@ def report(
     fmts = tuple(f.strip().lower() for f in formats.split(",") if f.strip())
     if not fmts:
         raise SelectionError("--formats is empty", hint="e.g. --formats pdf,svg,png")
-    result = build_report(store, names or None, output, data=data, command=_command_line(), formats=fmts, seed=seed,
-                          n_bootstrap=bootstrap)
+    result = build_report(
+        store, names or None, output, data=data, command=_command_line(), formats=fmts, seed=seed, n_bootstrap=bootstrap
+    )
     if json:
         print_json(result.to_json())
         return
-    console.print(f"wrote [bold]{result.html}[/bold]: {len(result.figures)} figures, {len(result.tables)} tables "
-                  f"for {', '.join(result.algorithms)} ({trials_note(result.n_trials, result.n_trials_total)})",
-                  highlight=False)
+    console.print(
+        f"wrote [bold]{result.html}[/bold]: {len(result.figures)} figures, {len(result.tables)} tables "
+        f"for {', '.join(result.algorithms)} ({trials_note(result.n_trials, result.n_trials_total)})",
+        highlight=False,
+    )
     for s in result.skipped:
         console.print(f"  skipped: {s}", highlight=False)
 
@@ -69,10 +79,14 @@ def plot_trial_cmd(
     algorithm: Annotated[str, typer.Argument(help="ALGO or ALGO@VARIANT (see `broadbench algorithms`)")],
     param: ParamOpt = None,
     variant: VariantOpt = None,
-    output: Annotated[Optional[Path], typer.Option("--output", "-o", help="figure file: .pdf, .svg or .png "
-                                                   "(default <trial>_<algorithm>.png)")] = None,
-    store: Annotated[Optional[Path], typer.Option("--store", help="start from the TAGP setting stored here "
-                                                  "(--param overrides single values)")] = None,
+    output: Annotated[
+        Optional[Path],
+        typer.Option("--output", "-o", help="figure file: .pdf, .svg or .png (default <trial>_<algorithm>.png)"),
+    ] = None,
+    store: Annotated[
+        Optional[Path],
+        typer.Option("--store", help="start from the TAGP setting stored here (--param overrides single values)"),
+    ] = None,
     data: DataOpt = None,
     json: JsonOpt = False,
 ) -> None:
@@ -84,8 +98,9 @@ def plot_trial_cmd(
     ds = Dataset.open(data)
     selected = ds.trials(trial)
     if len(selected) != 1:
-        raise SelectionError(f"'{trial}' selects {len(selected)} trials, plot one at a time",
-                             hint="give a single trial name or number")
+        raise SelectionError(
+            f"'{trial}' selects {len(selected)} trials, plot one at a time", hint="give a single trial name or number"
+        )
     if "@" in algorithm:  # ALGO@VARIANT, as `broadbench search` and the leaderboard spell it
         algorithm, _, at_variant = algorithm.rpartition("@")
         if variant is not None and variant != at_variant:
@@ -101,5 +116,8 @@ def plot_trial_cmd(
         print_json(result.to_json())
         return
     r = result.rmse
-    console.print(f"wrote [bold]{result.path}[/bold]: RMSE total {r.total:.2f}°, heading {r.heading:.2f}°, "
-                  f"inclination {r.inclination:.2f}° over motion phases", highlight=False)
+    console.print(
+        f"wrote [bold]{result.path}[/bold]: RMSE total {r.total:.2f}°, heading {r.heading:.2f}°, "
+        f"inclination {r.inclination:.2f}° over motion phases",
+        highlight=False,
+    )

@@ -20,8 +20,9 @@ app = typer.Typer(help="The results store: list, show and export stored evaluati
 
 def _open(store: Path) -> ResultsStore:
     if not store.is_file():
-        raise DataError("results store not found", where=str(store),
-                        hint="run `broadbench search` first, or give --store PATH")
+        raise DataError(
+            "results store not found", where=str(store), hint="run `broadbench search` first, or give --store PATH"
+        )
     return ResultsStore(store)
 
 
@@ -32,8 +33,11 @@ def list_(store: StoreOpt = Path(DEFAULT_STORE), json: JsonOpt = False) -> None:
     if json:
         print_json([e.as_dict() for e in entries])
         return
-    print_table(f"Results in {store}", ["algorithm", "variant", "version", "settings", "trials", "rows", "failed"],
-                [[e.algorithm, e.variant, e.version, e.n_settings, e.n_trials, e.n_rows, e.n_failed] for e in entries])
+    print_table(
+        f"Results in {store}",
+        ["algorithm", "variant", "version", "settings", "trials", "rows", "failed"],
+        [[e.algorithm, e.variant, e.version, e.n_settings, e.n_trials, e.n_rows, e.n_failed] for e in entries],
+    )
 
 
 @app.command("show")
@@ -64,7 +68,9 @@ def export(
 ) -> None:
     """Every stored row as a flat table (one row per setting x trial)."""
     if csv == parquet:
-        raise SelectionError("choose exactly one of --csv and --parquet", hint="e.g. broadbench results export out.csv --csv")
+        raise SelectionError(
+            "choose exactly one of --csv and --parquet", hint="e.g. broadbench results export out.csv --csv"
+        )
     db = _open(store)
     n = db.export_csv(output, algorithm, variant) if csv else db.export_parquet(output, algorithm, variant)
     if json:

@@ -18,9 +18,17 @@ from broadbench.search.summary import N_BOOTSTRAP
 from broadbench.store import DEFAULT_STORE, ResultsStore
 
 StoreOpt = Annotated[Path, typer.Option("--store", help="results database (SQLite); only missing cells are computed")]
-GridOpt = Annotated[Optional[list[str]], typer.Option(
-    "--grid", "-g", help="NAME=START:STOP:STEP, NAME=V1,V2,... or NAME=log:START:STOP:N (repeatable; default: the algorithm's grid)")]
-JobsOpt = Annotated[int, typer.Option("--jobs", "-j", help="processes for Python algorithms (Rust kernels use all cores)")]
+GridOpt = Annotated[
+    Optional[list[str]],
+    typer.Option(
+        "--grid",
+        "-g",
+        help="NAME=START:STOP:STEP, NAME=V1,V2,... or NAME=log:START:STOP:N (repeatable; default: the algorithm's grid)",
+    ),
+]
+JobsOpt = Annotated[
+    int, typer.Option("--jobs", "-j", help="processes for Python algorithms (Rust kernels use all cores)")
+]
 SchedulerOpt = Annotated[Optional[str], typer.Option("--scheduler", help="run on a Dask cluster, tcp://HOST:PORT")]
 SeedOpt = Annotated[int, typer.Option("--seed", help="seed of the bootstrap and the optimiser")]
 BootstrapOpt = Annotated[int, typer.Option("--bootstrap", help="bootstrap resamples for the TAGP 95% CI")]
@@ -35,20 +43,31 @@ def selection(data, trials, store: Path, jobs: int, scheduler: str | None, json:
     """The selected trials and the engine options every benchmark verb shares."""
     ds = Dataset.open(data)
     selected = ds.trials(trials)
-    return selected, {"store": ResultsStore(store), "jobs": jobs, "scheduler": scheduler,
-                      "progress": not json and err_console.is_terminal, "groups": ds.groups,
-                      "n_trials_total": ds.n_total}
+    return selected, {
+        "store": ResultsStore(store),
+        "jobs": jobs,
+        "scheduler": scheduler,
+        "progress": not json and err_console.is_terminal,
+        "groups": ds.groups,
+        "n_trials_total": ds.n_total,
+    }
 
 
 def search_(
-    algorithm: Annotated[str, typer.Argument(help="registered algorithm (see `broadbench algorithms`) or module:function")],
+    algorithm: Annotated[
+        str, typer.Argument(help="registered algorithm (see `broadbench algorithms`) or module:function")
+    ],
     variant: VariantOpt = None,
     grid: GridOpt = None,
-    optimize: Annotated[bool, typer.Option("--optimize", help="continuous bounded search (scipy) instead of a grid")] = False,
+    optimize: Annotated[
+        bool, typer.Option("--optimize", help="continuous bounded search (scipy) instead of a grid")
+    ] = False,
     refine: Annotated[bool, typer.Option("--refine", help="polish the grid optimum with a local optimiser")] = False,
     budget: Annotated[Optional[int], typer.Option("--budget", help="settings --optimize/--refine may evaluate")] = None,
-    objective: Annotated[Optional[Metric], typer.Option(
-        "--objective", help="what --optimize/--refine minimise (default: total; inclination for 6D)")] = None,
+    objective: Annotated[
+        Optional[Metric],
+        typer.Option("--objective", help="what --optimize/--refine minimise (default: total; inclination for 6D)"),
+    ] = None,
     per_trial: Annotated[bool, typer.Option("--per-trial", help="also print the per-trial table")] = False,
     seed: SeedOpt = 0,
     bootstrap: BootstrapOpt = N_BOOTSTRAP,
@@ -61,19 +80,44 @@ def search_(
 ) -> None:
     """TAGP and ITOP by parameter search, with groups, cross-validated TAGP and a bootstrap CI."""
     selected, options = selection(data, trials, store, jobs, scheduler, json)
-    summary = search(selected, algorithm, variant, grid_items=grid, optimize=optimize, refine=refine, budget=budget,
-                     objective=objective, seed=seed, n_bootstrap=bootstrap, **options)
+    summary = search(
+        selected,
+        algorithm,
+        variant,
+        grid_items=grid,
+        optimize=optimize,
+        refine=refine,
+        budget=budget,
+        objective=objective,
+        seed=seed,
+        n_bootstrap=bootstrap,
+        **options,
+    )
     print_search(summary, per_trial, json)
 
 
 def leaderboard_(
-    algorithms: Annotated[Optional[list[str]], typer.Argument(
-        help="ALGO or ALGO@VARIANT (default: every built-in algorithm and every adapter whose library is installed)")] = None,
+    algorithms: Annotated[
+        Optional[list[str]],
+        typer.Argument(
+            help="ALGO or ALGO@VARIANT (default: every built-in algorithm and every adapter whose library is installed)"
+        ),
+    ] = None,
     all_variants: Annotated[bool, typer.Option("--all-variants", help="every variant of each algorithm")] = False,
-    search_slow: Annotated[bool, typer.Option("--search-slow", help="also search slow (pure-Python) algorithms; "
-                                              "by default they are scored at their default parameters")] = False,
-    budget: Annotated[int, typer.Option("--budget", help="settings for algorithms with several parameters and no "
-                                        "paper grid (searched with --optimize)")] = 40,
+    search_slow: Annotated[
+        bool,
+        typer.Option(
+            "--search-slow",
+            help="also search slow (pure-Python) algorithms; by default they are scored at their default parameters",
+        ),
+    ] = False,
+    budget: Annotated[
+        int,
+        typer.Option(
+            "--budget",
+            help="settings for algorithms with several parameters and no paper grid (searched with --optimize)",
+        ),
+    ] = 40,
     seed: SeedOpt = 0,
     bootstrap: BootstrapOpt = N_BOOTSTRAP,
     store: StoreOpt = Path(DEFAULT_STORE),
@@ -85,8 +129,16 @@ def leaderboard_(
 ) -> None:
     """Every algorithm over its default grid: TAGP, ITOP, CV TAGP and CI, and TAGP per group."""
     selected, options = selection(data, trials, store, jobs, scheduler, json)
-    board = leaderboard(selected, algorithms, all_variants=all_variants, budget=budget, search_slow=search_slow,
-                        seed=seed, n_bootstrap=bootstrap, **options)
+    board = leaderboard(
+        selected,
+        algorithms,
+        all_variants=all_variants,
+        budget=budget,
+        search_slow=search_slow,
+        seed=seed,
+        n_bootstrap=bootstrap,
+        **options,
+    )
     if json:
         print_json(board.to_json())
         return
@@ -138,18 +190,36 @@ def print_search(s: SearchSummary, per_trial: bool, json: bool) -> None:
 
 def print_summary(s: SearchSummary) -> None:
     cols = ["", "total [°]", "heading [°]", "inclination [°]", "setting", "failed trials"]
-    rows = [["TAGP", *_three(s.tagp), format_setting(s.tagp["params"]), s.tagp["n_failed"]],
-            ["ITOP", *_three(s.itop), "per trial", s.itop["n_failed"]]]
+    rows = [
+        ["TAGP", *_three(s.tagp), format_setting(s.tagp["params"]), s.tagp["n_failed"]],
+        ["ITOP", *_three(s.itop), "per trial", s.itop["n_failed"]],
+    ]
     for m in METRICS:
         o = s.objectives[m.value]
         vals = [float("nan")] * 3
         vals[METRICS.index(m)] = _nan(o["value_deg"])
         rows.append([f"best common for {m.value}", *vals, format_setting(o["params"]), o["n_failed"]])
     cv = s.cv
-    rows.append(["leave-one-trial-out TAGP", _nan(cv["loto_total_rmse_deg"]), "", "",
-                 f"gap {_nan(cv['loto_gap_deg']):+.3f}", cv["loto_n_failed"]])
-    rows.append(["leave-one-group-out TAGP", _nan(cv["logo_total_rmse_deg"]), "", "",
-                 f"gap {_nan(cv['logo_gap_deg']):+.3f}", cv["logo_n_failed"]])
+    rows.append(
+        [
+            "leave-one-trial-out TAGP",
+            _nan(cv["loto_total_rmse_deg"]),
+            "",
+            "",
+            f"gap {_nan(cv['loto_gap_deg']):+.3f}",
+            cv["loto_n_failed"],
+        ]
+    )
+    rows.append(
+        [
+            "leave-one-group-out TAGP",
+            _nan(cv["logo_total_rmse_deg"]),
+            "",
+            "",
+            f"gap {_nan(cv['logo_gap_deg']):+.3f}",
+            cv["logo_n_failed"],
+        ]
+    )
     lo, hi = s.ci95_total_rmse_deg
     rows.append(["TAGP 95% bootstrap CI", f"[{_nan(lo):.3f}, {_nan(hi):.3f}]", "", "", "", ""])
     name = s.algorithm if s.variant == "default" else f"{s.algorithm} ({s.variant})"
@@ -157,15 +227,29 @@ def print_summary(s: SearchSummary) -> None:
 
 
 def print_groups(s: SearchSummary) -> None:
-    cols = ["group", "trials", "TAGP total", "TAGP head.", "TAGP incl.", "ITOP total", "ITOP head.", "ITOP incl.", "failed"]
+    cols = [
+        "group",
+        "trials",
+        "TAGP total",
+        "TAGP head.",
+        "TAGP incl.",
+        "ITOP total",
+        "ITOP head.",
+        "ITOP incl.",
+        "failed",
+    ]
     rows = []
     for name, g in s.groups.items():
         if not g["n_trials"]:
             rows.append([name, 0, "no present trial selected", "", "", "", "", "", ""])
             continue
         rows.append([name, g["n_trials"], *_three(g["tagp"]), *_three(g["itop"]), g["n_failed"]])
-    print_table(f"Groups at the TAGP setting ({format_setting(s.tagp['params'])}) and at per-trial optima (ITOP)", cols, rows,
-                caption=f"groups of trials.json; {trials_note(s.n_trials, s.n_trials_total)}")
+    print_table(
+        f"Groups at the TAGP setting ({format_setting(s.tagp['params'])}) and at per-trial optima (ITOP)",
+        cols,
+        rows,
+        caption=f"groups of trials.json; {trials_note(s.n_trials, s.n_trials_total)}",
+    )
 
 
 def print_failures(s: SearchSummary, limit: int = 10) -> None:
@@ -178,8 +262,10 @@ def print_failures(s: SearchSummary, limit: int = 10) -> None:
 
 def print_trials(s: SearchSummary) -> None:
     cols = ["trial", "total [°]", "heading [°]", "inclination [°]", "best total [°]", "best setting"]
-    rows = [[n, *_three(t["tagp"]), _nan(t["best_total_rmse_deg"]), format_setting(t["best_params"])]
-            for n, t in s.trials.items()]
+    rows = [
+        [n, *_three(t["tagp"]), _nan(t["best_total_rmse_deg"]), format_setting(t["best_params"])]
+        for n, t in s.trials.items()
+    ]
     print_table(f"Per trial at the TAGP setting ({format_setting(s.tagp['params'])})", cols, rows)
 
 
@@ -195,8 +281,20 @@ def print_leaderboard(board: Leaderboard) -> None:
     if not ranked:
         console.print("no algorithms")
         return
-    cols = ["#", "algorithm", "TAGP total", "TAGP head.", "TAGP incl.", "ITOP total", "LOTO CV", "LOGO CV",
-            "TAGP 95% CI", "TAGP setting", "settings", "failed"]
+    cols = [
+        "#",
+        "algorithm",
+        "TAGP total",
+        "TAGP head.",
+        "TAGP incl.",
+        "ITOP total",
+        "LOTO CV",
+        "LOGO CV",
+        "TAGP 95% CI",
+        "TAGP setting",
+        "settings",
+        "failed",
+    ]
     rows = []
     for k, s in enumerate(ranked, 1):
         lo, hi = s.ci95_total_rmse_deg
@@ -204,16 +302,30 @@ def print_leaderboard(board: Leaderboard) -> None:
         # A 6D entry's heading and total mean nothing; its CV and CI are inclination numbers and say so.
         tagp = [float("nan"), float("nan"), _nan(s.tagp["inclination_rmse_deg"])] if six_d else _three(s.tagp)
         tag = " (incl.)" if six_d else ""
-        rows.append([k, _label(s), *tagp, float("nan") if six_d else _nan(s.itop["total_rmse_deg"]),
-                     f"{_nan(s.cv['loto_total_rmse_deg']):.3f}{tag}", f"{_nan(s.cv['logo_total_rmse_deg']):.3f}{tag}",
-                     f"[{_nan(lo):.2f}, {_nan(hi):.2f}]{tag}", format_setting(s.tagp["params"]),
-                     f"{s.n_settings} ({s.search.get('mode')})", len(s.failures)])
+        rows.append(
+            [
+                k,
+                _label(s),
+                *tagp,
+                float("nan") if six_d else _nan(s.itop["total_rmse_deg"]),
+                f"{_nan(s.cv['loto_total_rmse_deg']):.3f}{tag}",
+                f"{_nan(s.cv['logo_total_rmse_deg']):.3f}{tag}",
+                f"[{_nan(lo):.2f}, {_nan(hi):.2f}]{tag}",
+                format_setting(s.tagp["params"]),
+                f"{s.n_settings} ({s.search.get('mode')})",
+                len(s.failures),
+            ]
+        )
     first = ranked[0]
-    print_table("Leaderboard: RMSE [°] with one common setting per algorithm (TAGP), ranked by TAGP total "
-                "(6D entries, tuned on inclination, last)", cols, rows,
-                caption=f"mean over {trials_note(first.n_trials, first.n_trials_total)}; failed = setting×trial "
-                        "cells that failed and are left out; (optimize): ITOP and CV over the settings the "
-                        "optimiser evaluated; * 6D: only inclination is meaningful")
+    print_table(
+        "Leaderboard: RMSE [°] with one common setting per algorithm (TAGP), ranked by TAGP total "
+        "(6D entries, tuned on inclination, last)",
+        cols,
+        rows,
+        caption=f"mean over {trials_note(first.n_trials, first.n_trials_total)}; failed = setting×trial "
+        "cells that failed and are left out; (optimize): ITOP and CV over the settings the "
+        "optimiser evaluated; * 6D: only inclination is meaningful",
+    )
     gcols = ["group", "trials"] + [_label(s) for s in ranked]
     grows = []
     for name, g in first.groups.items():
@@ -221,5 +333,9 @@ def print_leaderboard(board: Leaderboard) -> None:
             grows.append([name, 0] + ["none selected"] * len(ranked))
             continue
         grows.append([name, g["n_trials"]] + [_group_cell(s.groups[name], s) for s in ranked])
-    print_table("Groups: total RMSE [°] at the TAGP setting (per-trial optimum ITOP in parentheses)", gcols, grows,
-                caption=f"{trials_note(first.n_trials, first.n_trials_total)}")
+    print_table(
+        "Groups: total RMSE [°] at the TAGP setting (per-trial optimum ITOP in parentheses)",
+        gcols,
+        grows,
+        caption=f"{trials_note(first.n_trials, first.n_trials_total)}",
+    )

@@ -109,8 +109,10 @@ class Dataset:
                 continue
             hits = self._match(token)
             if not hits:
-                raise SelectionError(f"no trial matches '{token}'",
-                                     hint="use a name, number, range like 24-31, a glob, or group:NAME (see `broadbench data list`)")
+                raise SelectionError(
+                    f"no trial matches '{token}'",
+                    hint="use a name, number, range like 24-31, a glob, or group:NAME (see `broadbench data list`)",
+                )
             chosen.update(hits)
         result = [e for e in self.entries if e.name in chosen and (e.present or not present_only)]
         if present_only and not result:
@@ -121,10 +123,11 @@ class Dataset:
         if token == "all":
             return {e.name for e in self.entries}
         if token.startswith("group:"):
-            group = token[len("group:"):]
+            group = token[len("group:") :]
             if group not in {g.name for g in self.groups}:
-                raise SelectionError(f"unknown group '{group}'",
-                                     hint="known groups: " + ", ".join(g.name for g in self.groups))
+                raise SelectionError(
+                    f"unknown group '{group}'", hint="known groups: " + ", ".join(g.name for g in self.groups)
+                )
             return {e.name for e in self.entries if group in e.groups}
         if m := re.fullmatch(r"(\d+)-(\d+)", token):
             lo, hi = int(m[1]), int(m[2])
@@ -139,8 +142,9 @@ class Dataset:
         if isinstance(entry, str):
             entry = self.entry(entry)
         if entry.name not in self._cache:
-            self._cache[entry.name] = load_trial(entry.path(), name=entry.name, description=entry.description,
-                                                 groups=entry.groups)
+            self._cache[entry.name] = load_trial(
+                entry.path(), name=entry.name, description=entry.description, groups=entry.groups
+            )
         return self._cache[entry.name]
 
     def trials(self, spec: str | None = None) -> list[Trial]:

@@ -45,15 +45,22 @@ class FetchReport:
         return not self.failed
 
     def to_json(self) -> dict:
-        return {"dest": str(self.dest), "downloaded": self.downloaded, "already_present": self.already_present,
-                "failed": self.failed, "ok": self.ok}
+        return {
+            "dest": str(self.dest),
+            "downloaded": self.downloaded,
+            "already_present": self.already_present,
+            "failed": self.failed,
+            "ok": self.ok,
+        }
 
 
 def load_manifest(path: str | Path | None = None) -> list[ManifestEntry]:
     text = Path(path).read_text() if path else files("broadbench.data").joinpath("manifest.tsv").read_text()
     rows = csv.DictReader(text.splitlines(), delimiter="\t")
-    return [ManifestEntry(r["path"], r["git_blob_sha1"], int(r["size_bytes"]) if r.get("size_bytes") else None)
-            for r in rows]
+    return [
+        ManifestEntry(r["path"], r["git_blob_sha1"], int(r["size_bytes"]) if r.get("size_bytes") else None)
+        for r in rows
+    ]
 
 
 def git_blob_sha1(path: Path) -> str:
@@ -68,14 +75,19 @@ def git_blob_sha1(path: Path) -> str:
 def verify_file(path: Path, entry: ManifestEntry) -> None:
     """Raises IntegrityError unless ``path`` has the manifest's size and git blob SHA-1."""
     if entry.size is not None and path.stat().st_size != entry.size:
-        raise IntegrityError(f"size {path.stat().st_size} bytes, expected {entry.size} (truncated or wrong file)",
-                             where=entry.path)
+        raise IntegrityError(
+            f"size {path.stat().st_size} bytes, expected {entry.size} (truncated or wrong file)", where=entry.path
+        )
     digest = git_blob_sha1(path)
     if digest != entry.git_sha1:
-        raise IntegrityError(f"git blob SHA-1 {digest}, expected {entry.git_sha1} (corrupted download)", where=entry.path)
+        raise IntegrityError(
+            f"git blob SHA-1 {digest}, expected {entry.git_sha1} (corrupted download)", where=entry.path
+        )
 
 
-def select_entries(manifest: Iterable[ManifestEntry], formats: Iterable[str], trials: set[str] | None) -> list[ManifestEntry]:
+def select_entries(
+    manifest: Iterable[ManifestEntry], formats: Iterable[str], trials: set[str] | None
+) -> list[ManifestEntry]:
     prefixes = tuple(FORMATS[f] for f in formats)
     chosen = []
     for e in manifest:
@@ -108,13 +120,22 @@ def _download(url: str, part: Path, on_bytes: Callable[[int], None], timeout: fl
         raise FetchError(f"HTTP {e.code} for {url}", hint="check --base-url; the file may have moved") from None
     except (urllib.error.URLError, TimeoutError, ConnectionError) as e:
         reason = getattr(e, "reason", e)
-        raise FetchError(f"cannot download {url} ({reason})",
-                         hint="check the network, or copy a BROAD folder and set BROADBENCH_DATA; rerun to resume") from None
+        raise FetchError(
+            f"cannot download {url} ({reason})",
+            hint="check the network, or copy a BROAD folder and set BROADBENCH_DATA; rerun to resume",
+        ) from None
 
 
-def fetch(dest: str | Path, *, formats: Iterable[str] = ("hdf5",), trials: set[str] | None = None,
-          base_url: str | None = None, manifest: list[ManifestEntry] | None = None,
-          progress: Callable[[str, int, int | None], None] | None = None, timeout: float = 60.0) -> FetchReport:
+def fetch(
+    dest: str | Path,
+    *,
+    formats: Iterable[str] = ("hdf5",),
+    trials: set[str] | None = None,
+    base_url: str | None = None,
+    manifest: list[ManifestEntry] | None = None,
+    progress: Callable[[str, int, int | None], None] | None = None,
+    timeout: float = 60.0,
+) -> FetchReport:
     """Downloads the selected files into ``dest`` (mirroring the repository layout), verifying each.
 
     Files already present and valid are kept. A file that fails verification after a resumed

@@ -138,19 +138,27 @@ def validate_arrays(arrays: dict[str, np.ndarray], rate: float, where: str) -> d
     for name in IMU_FIELDS:
         bad = ~np.isfinite(out[name]).all(axis=1)
         if bad.any():
-            raise DataError(f"field '{name}' has NaN/Inf at sample {int(np.argmax(bad))}", where=where,
-                            hint="IMU channels must be finite; repair or drop those samples")
+            raise DataError(
+                f"field '{name}' has NaN/Inf at sample {int(np.argmax(bad))}",
+                where=where,
+                hint="IMU channels must be finite; repair or drop those samples",
+            )
     q = out["opt_quat"]
     finite = np.isfinite(q).all(axis=1)
     norms = np.linalg.norm(q[finite], axis=1)
     if norms.size and np.abs(norms - 1.0).max() > 1e-3:
         k = int(np.flatnonzero(finite)[np.argmax(np.abs(norms - 1.0))])
-        raise DataError(f"field 'opt_quat' is not a unit quaternion at sample {k} (norm {np.linalg.norm(q[k]):.4f})",
-                        where=where, hint="ground truth must be unit quaternions, w first")
+        raise DataError(
+            f"field 'opt_quat' is not a unit quaternion at sample {k} (norm {np.linalg.norm(q[k]):.4f})",
+            where=where,
+            hint="ground truth must be unit quaternions, w first",
+        )
     return out
 
 
-def load_trial(path: str | Path, *, name: str | None = None, description: str = "", groups: tuple[str, ...] = ()) -> Trial:
+def load_trial(
+    path: str | Path, *, name: str | None = None, description: str = "", groups: tuple[str, ...] = ()
+) -> Trial:
     """Loads and validates one trial file (``.hdf5``/``.h5`` or ``.mat``)."""
     path = Path(path)
     if not path.is_file():
@@ -169,7 +177,16 @@ def load_trial(path: str | Path, *, name: str | None = None, description: str = 
         sha256 = file_sha256(path)
         cache.store(path, a, rate, info, sha256)
     return Trial(
-        name=name or path.stem, rate=rate, gyr=a["imu_gyr"], acc=a["imu_acc"], mag=a["imu_mag"],
-        opt_quat=a["opt_quat"], opt_pos=a["opt_pos"], movement=a["movement"],
-        description=description or info, groups=tuple(groups), path=path, file_hash=sha256,
+        name=name or path.stem,
+        rate=rate,
+        gyr=a["imu_gyr"],
+        acc=a["imu_acc"],
+        mag=a["imu_mag"],
+        opt_quat=a["opt_quat"],
+        opt_pos=a["opt_pos"],
+        movement=a["movement"],
+        description=description or info,
+        groups=tuple(groups),
+        path=path,
+        file_hash=sha256,
     )

@@ -36,8 +36,9 @@ class RunResult:
     reused: int
 
 
-def _chunks(algo, variant: str, settings: list[dict], trials: list, missing: np.ndarray,
-            fused: bool) -> list[tuple[Chunk, list[int], list[int]]]:
+def _chunks(
+    algo, variant: str, settings: list[dict], trials: list, missing: np.ndarray, fused: bool
+) -> list[tuple[Chunk, list[int], list[int]]]:
     """Missing cells as chunks, each with its settings' and trials' indices. Settings missing the
     same trials share fused-kernel chunks; other algorithms get one chunk per cell."""
     module = getattr(algo.estimator, "__module__", "") or ""
@@ -50,12 +51,17 @@ def _chunks(algo, variant: str, settings: list[dict], trials: list, missing: np.
     for cols, rows in by_trials.items():
         if fused:
             step = KERNEL_LANES * max(1, math.ceil(KERNEL_CELLS_PER_CHUNK / len(cols) / KERNEL_LANES))
-            blocks = [(rows[k:k + step], list(cols)) for k in range(0, len(rows), step)]
+            blocks = [(rows[k : k + step], list(cols)) for k in range(0, len(rows), step)]
         else:
             blocks = [([i], [j]) for i in rows for j in cols]
         for srows, tcols in blocks:
-            chunk = Chunk(algo.name, variant, module, tuple(tuple(settings[i].items()) for i in srows),
-                          tuple(TrialRef.of(trials[j]) for j in tcols))
+            chunk = Chunk(
+                algo.name,
+                variant,
+                module,
+                tuple(tuple(settings[i].items()) for i in srows),
+                tuple(TrialRef.of(trials[j]) for j in tcols),
+            )
             out.append((chunk, srows, tcols))
     return out
 
@@ -83,9 +89,17 @@ def _fill(grid: GridResult, rows: list[int], cols: list[int], result: ChunkResul
 
 def _store(store: ResultsStore, result: ChunkResult, version: str) -> None:
     c = result.chunk
-    store.put_block(c.algorithm, c.variant, version, [dict(s) for s in c.settings],
-                    [(t.name, t.file_hash) for t in c.trials], result.rmse_deg, result.status, result.reason,
-                    result.runtime_s)
+    store.put_block(
+        c.algorithm,
+        c.variant,
+        version,
+        [dict(s) for s in c.settings],
+        [(t.name, t.file_hash) for t in c.trials],
+        result.rmse_deg,
+        result.status,
+        result.reason,
+        result.runtime_s,
+    )
 
 
 def _ignore_sigint() -> None:
@@ -102,9 +116,14 @@ def _progress(enabled: bool, total: int, label: str) -> Iterator:
 
     from broadbench.cli.output import err_console
 
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-               TextColumn("settings×trials"), TextColumn("[progress.data.speed]{task.fields[rate]}"),
-               TimeRemainingColumn())
+    columns = (
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("settings×trials"),
+        TextColumn("[progress.data.speed]{task.fields[rate]}"),
+        TimeRemainingColumn(),
+    )
     with Progress(*columns, console=err_console, transient=False) as bar:
         task = bar.add_task(label, total=total, rate="")
 
@@ -116,9 +135,20 @@ def _progress(enabled: bool, total: int, label: str) -> Iterator:
         yield advance
 
 
-def run_grid(trials: list, algorithm: str, grid, variant: str | None = None, *, store: ResultsStore | None = None,
-             jobs: int = 1, scheduler: str | None = None, progress: bool = False, groups: list[Group] = (),
-             n_trials_total: int | None = None, pool: Executor | None = None) -> RunResult:
+def run_grid(
+    trials: list,
+    algorithm: str,
+    grid,
+    variant: str | None = None,
+    *,
+    store: ResultsStore | None = None,
+    jobs: int = 1,
+    scheduler: str | None = None,
+    progress: bool = False,
+    groups: list[Group] = (),
+    n_trials_total: int | None = None,
+    pool: Executor | None = None,
+) -> RunResult:
     """Every setting of ``grid`` on every trial, computing only what ``store`` lacks.
 
     Fused-kernel (Rust) algorithms run in this process (the kernel uses all cores); Python algorithms
@@ -144,6 +174,7 @@ def run_grid(trials: list, algorithm: str, grid, variant: str | None = None, *, 
     # The result is what was found plus each chunk as it lands: no second lookup (~0.3 s a grid).
     where = {_key(c): (srows, tcols) for c, srows, tcols in chunks}
     with _progress(progress, n_missing, f"{algorithm}:{variant}") as advance:
+
         def land(result: ChunkResult) -> None:
             _store(store, result, algo.version)
             _fill(found, *where[_key(result.chunk)], result)
@@ -216,8 +247,10 @@ def _run_dask(scheduler: str, chunks: list[Chunk], land) -> None:
     try:
         client = Client(scheduler, timeout=DASK_CONNECT_TIMEOUT_S, set_as_default=False)
     except (OSError, TimeoutError) as e:
-        raise SelectionError(f"cannot reach the Dask scheduler at {scheduler} ({e})",
-                             hint="start one with `dask scheduler` and workers with `dask worker HOST:PORT`") from None
+        raise SelectionError(
+            f"cannot reach the Dask scheduler at {scheduler} ({e})",
+            hint="start one with `dask scheduler` and workers with `dask worker HOST:PORT`",
+        ) from None
     with client, client.as_current():
         futures = client.map(run_chunk, chunks, pure=False)
         try:
@@ -226,4 +259,3 @@ def _run_dask(scheduler: str, chunks: list[Chunk], land) -> None:
         except BaseException:
             client.cancel(futures)
             raise
-

@@ -29,8 +29,14 @@ class TrialRef:
 
     @classmethod
     def of(cls, trial: Trial) -> "TrialRef":
-        return cls(trial.name, str(trial.path or ""), trial.file_hash, tuple(trial.groups), trial.description,
-                   None if trial.path else trial)
+        return cls(
+            trial.name,
+            str(trial.path or ""),
+            trial.file_hash,
+            tuple(trial.groups),
+            trial.description,
+            None if trial.path else trial,
+        )
 
 
 @dataclass(frozen=True)
@@ -91,10 +97,17 @@ def run_chunk(chunk: Chunk, trials: list[Trial] | None = None) -> ChunkResult:
     for j, (ref, trial) in enumerate(zip(chunk.trials, loaded)):
         if trial.file_hash != ref.file_hash:  # the file changed under a running sweep: its scores belong to no key
             status[:, j] = FAILED
-            reasons.update({(i, j): f"trial file {ref.path} changed during the run" for i in range(len(chunk.settings))})
+            reasons.update(
+                {(i, j): f"trial file {ref.path} changed during the run" for i in range(len(chunk.settings))}
+            )
     S, T = status.shape
     reason = [""] * (S * T)
     for (i, j), text in reasons.items():
         reason[i * T + j] = text
-    return ChunkResult(chunk, [tuple(r) for r in grid.rmse_deg.reshape(S * T, 3).tolist()],
-                       [str(v) for v in status.ravel().tolist()], reason, grid.runtime_s.ravel().tolist())
+    return ChunkResult(
+        chunk,
+        [tuple(r) for r in grid.rmse_deg.reshape(S * T, 3).tolist()],
+        [str(v) for v in status.ravel().tolist()],
+        reason,
+        grid.runtime_s.ravel().tolist(),
+    )

@@ -7,5 +7,19 @@ from broadbench.prep.build import BuildResult, build, read_imu, read_omc, synchr
 from broadbench.prep.sync import SyncResult, sync
 from broadbench.prep.write import TrialRecord, write_dataset, write_trial
 
-__all__ = ["AlignResult", "Annotation", "BuildResult", "SyncResult", "TrialRecord", "align", "annotate_motion",
-           "build", "read_imu", "read_omc", "sync", "synchronize", "write_dataset", "write_trial"]
+__all__ = [
+    "AlignResult",
+    "Annotation",
+    "BuildResult",
+    "SyncResult",
+    "TrialRecord",
+    "align",
+    "annotate_motion",
+    "build",
+    "read_imu",
+    "read_omc",
+    "sync",
+    "synchronize",
+    "write_dataset",
+    "write_trial",
+]

@@ -70,9 +70,14 @@ class AlignResult:
 
     def as_dict(self) -> dict:
         out = {
-            "q_sensor_body": self.q_sensor_body.tolist(), "q_earth_omc": self.q_earth_omc.tolist(),
-            "gyr_bias": self.gyr_bias.tolist(), "acc_bias": self.acc_bias.tolist(), "g": self.g,
-            "e_gyr_dps": self.e_gyr_dps, "e_acc": self.e_acc, "n_used": self.n_used,
+            "q_sensor_body": self.q_sensor_body.tolist(),
+            "q_earth_omc": self.q_earth_omc.tolist(),
+            "gyr_bias": self.gyr_bias.tolist(),
+            "acc_bias": self.acc_bias.tolist(),
+            "g": self.g,
+            "e_gyr_dps": self.e_gyr_dps,
+            "e_acc": self.e_acc,
+            "n_used": self.n_used,
             "lever_arm_m": None if self.lever_arm_m is None else self.lever_arm_m.tolist(),
             "lag_s": self.lag_s,
         }
@@ -84,15 +89,21 @@ class AlignResult:
             return cls(
                 q_sensor_body=quat_normalize(np.asarray(d["q_sensor_body"], float).reshape(4)),
                 q_earth_omc=quat_normalize(np.asarray(d["q_earth_omc"], float).reshape(4)),
-                gyr_bias=np.asarray(d["gyr_bias"], float).reshape(3), acc_bias=np.asarray(d["acc_bias"], float).reshape(3),
-                g=float(d["g"]), e_gyr_dps=float(d.get("e_gyr_dps", np.nan)), e_acc=float(d.get("e_acc", np.nan)),
+                gyr_bias=np.asarray(d["gyr_bias"], float).reshape(3),
+                acc_bias=np.asarray(d["acc_bias"], float).reshape(3),
+                g=float(d["g"]),
+                e_gyr_dps=float(d.get("e_gyr_dps", np.nan)),
+                e_acc=float(d.get("e_acc", np.nan)),
                 n_used=int(d.get("n_used", 0)),
                 lever_arm_m=None if d.get("lever_arm_m") is None else np.asarray(d["lever_arm_m"], float).reshape(3),
                 lag_s=None if d.get("lag_s") is None else float(d["lag_s"]),
             )
         except (KeyError, TypeError, ValueError) as e:
-            raise DataError(f"is not an alignment result ({e})", where=where,
-                            hint="write one with `broadbench prep align FILE -o alignment.json`") from None
+            raise DataError(
+                f"is not an alignment result ({e})",
+                where=where,
+                hint="write one with `broadbench prep align FILE -o alignment.json`",
+            ) from None
 
 
 def _matrices(q: np.ndarray) -> np.ndarray:
@@ -142,8 +153,11 @@ def _check(name: str, a, width: int, n: int | None) -> np.ndarray:
     a = np.asarray(a, float)
     if a.ndim != 2 or a.shape[1] != width or (n is not None and len(a) != n):
         want = f"({n if n is not None else 'N'}, {width})"
-        raise DataError(f"has shape {a.shape}, expected {want}", where=name,
-                        hint="OMC data must already be resampled to the IMU times (`broadbench prep sync`)")
+        raise DataError(
+            f"has shape {a.shape}, expected {want}",
+            where=name,
+            hint="OMC data must already be resampled to the IMU times (`broadbench prep sync`)",
+        )
     return a
 
 
@@ -162,16 +176,20 @@ def align(gyr, acc, mag, omc_quat, omc_pos, rate: float, lever_arm: bool = False
         raise DataError(f"is {rate}, expected a positive sampling rate in Hz", where="rate")
     for name, a in (("gyr", gyr), ("acc", acc), ("mag", mag)):
         if not valid_rows(a).all():
-            raise DataError(f"has NaN/Inf at sample {int(np.argmin(valid_rows(a)))}", where=name,
-                            hint="IMU channels must be finite")
+            raise DataError(
+                f"has NaN/Inf at sample {int(np.argmin(valid_rows(a)))}", where=name, hint="IMU channels must be finite"
+            )
     valid = valid_rows(omc_quat) & valid_rows(omc_pos)
     if valid.sum() < 10 * rate:
-        raise DataError(f"has only {valid.sum() / rate:.1f} s of valid OMC data", where="omc_quat",
-                        hint="alignment needs at least 10 s of rich motion")
+        raise DataError(
+            f"has only {valid.sum() / rate:.1f} s of valid OMC data",
+            where="omc_quat",
+            hint="alignment needs at least 10 s of rich motion",
+        )
     q = quat_normalize(fill_gaps(_continuous(quat_normalize(omc_quat)), valid))
     pos = fill_gaps(omc_pos, valid)
     use = valid & ~dilate(~valid, int(np.ceil(GAP_MARGIN_S * rate)))
-    use[: int(rate * GAP_MARGIN_S)] = use[-int(rate * GAP_MARGIN_S) - 1:] = False
+    use[: int(rate * GAP_MARGIN_S)] = use[-int(rate * GAP_MARGIN_S) - 1 :] = False
 
     w_b = lowpass(fill_gaps(central_rate(q, rate)), rate)
     a_m = np.full_like(pos, np.nan)
@@ -240,8 +258,14 @@ def align(gyr, acc, mag, omc_quat, omc_pos, rate: float, lever_arm: bool = False
     q_em = quat_mul(quat_from_axis_angle([0, 0, 1], np.pi / 2 - theta), q_i)
     q_em = np.where(q_em[0] < 0, -q_em, q_em)
     return AlignResult(
-        q_sensor_body=q_sb, q_earth_omc=q_em, gyr_bias=np.asarray(b_w, float), acc_bias=np.asarray(b_a, float),
-        g=float(g), e_gyr_dps=float(np.rad2deg(rms[0])), e_acc=float(rms[1]), n_used=len(idx),
+        q_sensor_body=q_sb,
+        q_earth_omc=q_em,
+        gyr_bias=np.asarray(b_w, float),
+        acc_bias=np.asarray(b_a, float),
+        g=float(g),
+        e_gyr_dps=float(np.rad2deg(rms[0])),
+        e_acc=float(rms[1]),
+        n_used=len(idx),
         lever_arm_m=np.asarray(x[12:15], float) if lever_arm else None,
         lag_s=float(x[15]) if lever_arm else None,
     )

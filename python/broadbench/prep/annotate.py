@@ -41,17 +41,29 @@ class Annotation:
         return float(np.count_nonzero(self.movement)) / self.rate
 
     def as_dict(self) -> dict:
-        return {"source": self.source, "n_samples": len(self.movement), "motion_s": round(self.motion_s, 3),
-                "intervals": [[round(a, 4), round(b, 4)] for a, b in self.intervals]}
+        return {
+            "source": self.source,
+            "n_samples": len(self.movement),
+            "motion_s": round(self.motion_s, 3),
+            "intervals": [[round(a, 4), round(b, 4)] for a, b in self.intervals],
+        }
 
 
 def _intervals_of(movement: np.ndarray, rate: float) -> list[tuple[float, float]]:
     return [(a / rate, b / rate) for a, b in runs(movement)]
 
 
-def annotate_motion(gyr, rate: float, omc_pos=None, *, threshold_dps: float = 3.0, speed_m_s: float = 0.02,
-                    min_rest_s: float = 2.0, min_motion_s: float = 1.0,
-                    intervals: list[tuple[float, float]] | str | Path | None = None) -> Annotation:
+def annotate_motion(
+    gyr,
+    rate: float,
+    omc_pos=None,
+    *,
+    threshold_dps: float = 3.0,
+    speed_m_s: float = 0.02,
+    min_rest_s: float = 2.0,
+    min_motion_s: float = 1.0,
+    intervals: list[tuple[float, float]] | str | Path | None = None,
+) -> Annotation:
     """Rest/motion labels from the gyroscope (and OMC positions at the IMU times, if given).
 
     ``intervals`` (a list of ``(start_s, end_s)`` or a file, see the module docstring) replaces the
@@ -68,9 +80,12 @@ def annotate_motion(gyr, rate: float, omc_pos=None, *, threshold_dps: float = 3.
         t_end = n / rate
         for i, (a, b) in enumerate(spans):
             if not (0 <= a < b <= t_end + 1e-9):
-                raise DataError(f"interval {i + 1} is [{a}, {b}] s, expected 0 ≤ start < end ≤ {t_end:.3f} s",
-                                where=where, hint="times are seconds from the first IMU sample")
-            movement[int(np.ceil(a * rate - 1e-9)): int(np.ceil(b * rate - 1e-9))] = True
+                raise DataError(
+                    f"interval {i + 1} is [{a}, {b}] s, expected 0 ≤ start < end ≤ {t_end:.3f} s",
+                    where=where,
+                    hint="times are seconds from the first IMU sample",
+                )
+            movement[int(np.ceil(a * rate - 1e-9)) : int(np.ceil(b * rate - 1e-9))] = True
         return Annotation(movement, rate, "intervals", _intervals_of(movement, rate))
 
     speed = np.rad2deg(lowpass(np.linalg.norm(gyr, axis=1), rate, RATE_CUTOFF_HZ))
@@ -117,7 +132,8 @@ def read_intervals(path: str | Path) -> list[tuple[float, float]]:
         except ValueError:
             if line_no == 1:  # header
                 continue
-            raise DataError(f"line {line_no} is {','.join(row)!r}, expected two numbers", where=str(path),
-                            hint=hint) from None
+            raise DataError(
+                f"line {line_no} is {','.join(row)!r}, expected two numbers", where=str(path), hint=hint
+            ) from None
         spans.append((a, b))
     return spans

@@ -69,8 +69,9 @@ class SyncedRecording:
     sync: SyncResult
 
     def align(self, lever_arm: bool = False) -> AlignResult:
-        return align(self.imu.gyr, self.imu.acc, self.imu.mag, self.omc_quat, self.omc_pos, self.imu.rate,
-                     lever_arm=lever_arm)
+        return align(
+            self.imu.gyr, self.imu.acc, self.imu.mag, self.omc_quat, self.omc_pos, self.imu.rate, lever_arm=lever_arm
+        )
 
 
 def _read_fields(path: Path, names: tuple[str, ...]) -> tuple[dict[str, np.ndarray], float]:
@@ -113,8 +114,9 @@ def _read_fields(path: Path, names: tuple[str, ...]) -> tuple[dict[str, np.ndarr
             raise DataError(f"field '{n}' has shape {a.shape}, expected (N, {width})", where=str(path), hint=_RAW_HINT)
         out[n] = np.ascontiguousarray(a)
     if len({len(a) for a in out.values()}) != 1:
-        raise DataError("fields have different lengths: " + ", ".join(f"{n} {len(a)}" for n, a in out.items()),
-                        where=str(path))
+        raise DataError(
+            "fields have different lengths: " + ", ".join(f"{n} {len(a)}" for n, a in out.items()), where=str(path)
+        )
     return out, rate
 
 
@@ -124,8 +126,11 @@ def read_imu(path: str | Path) -> ImuRecording:
     for n, a in f.items():
         bad = ~np.isfinite(a).all(axis=1)
         if bad.any():
-            raise DataError(f"field '{n}' has NaN/Inf at sample {int(np.argmax(bad))}", where=str(path),
-                            hint="IMU channels must be finite; repair or drop those samples")
+            raise DataError(
+                f"field '{n}' has NaN/Inf at sample {int(np.argmax(bad))}",
+                where=str(path),
+                hint="IMU channels must be finite; repair or drop those samples",
+            )
     return ImuRecording(f["imu_gyr"], f["imu_acc"], f["imu_mag"], rate, path)
 
 
@@ -150,9 +155,13 @@ class BuiltTrial:
     ground_truth_fraction: float
 
     def as_dict(self) -> dict:
-        return {"name": self.name, "n_samples": self.n_samples, "sync": self.sync.as_dict(),
-                "annotation": self.annotation.as_dict(),
-                "ground_truth_fraction": round(self.ground_truth_fraction, 5)}
+        return {
+            "name": self.name,
+            "n_samples": self.n_samples,
+            "sync": self.sync.as_dict(),
+            "annotation": self.annotation.as_dict(),
+            "ground_truth_fraction": round(self.ground_truth_fraction, 5),
+        }
 
 
 @dataclass(frozen=True)
@@ -163,21 +172,44 @@ class BuildResult:
     files: dict[str, list[Path]] = field(default_factory=dict)
 
     def as_dict(self) -> dict:
-        return {"root": str(self.root), "alignments": {k: v.as_dict() for k, v in self.alignments.items()},
-                "trials": [t.as_dict() for t in self.trials],
-                "files": {k: [str(p) for p in v] for k, v in self.files.items()}}
+        return {
+            "root": str(self.root),
+            "alignments": {k: v.as_dict() for k, v in self.alignments.items()},
+            "trials": [t.as_dict() for t in self.trials],
+            "files": {k: [str(p) for p in v] for k, v in self.files.items()},
+        }
 
 
-def aligned_record(name: str, synced: SyncedRecording, alignment: AlignResult, annotation: Annotation, *,
-                   description: str = "", groups: tuple[str, ...] = (), extra: dict | None = None) -> TrialRecord:
+def aligned_record(
+    name: str,
+    synced: SyncedRecording,
+    alignment: AlignResult,
+    annotation: Annotation,
+    *,
+    description: str = "",
+    groups: tuple[str, ...] = (),
+    extra: dict | None = None,
+) -> TrialRecord:
     """The BROAD-format trial of a synchronized recording: sensor-to-ENU truth, positions in ENU."""
-    info = (f"{name}\n{description}\n\nIMU data as recorded; OMC ground truth synchronized "
-            f"(offset {synced.sync.offset_s:.6f} s, drift {synced.sync.drift_ppm:.2f} ppm) and aligned by "
-            "broadbench prep: opt_quat is sensor-to-ENU (w first), opt_pos in m in ENU.")
+    info = (
+        f"{name}\n{description}\n\nIMU data as recorded; OMC ground truth synchronized "
+        f"(offset {synced.sync.offset_s:.6f} s, drift {synced.sync.drift_ppm:.2f} ppm) and aligned by "
+        "broadbench prep: opt_quat is sensor-to-ENU (w first), opt_pos in m in ENU."
+    )
     return TrialRecord(
-        name=name, rate=synced.imu.rate, gyr=synced.imu.gyr, acc=synced.imu.acc, mag=synced.imu.mag,
-        opt_quat=alignment.apply(synced.omc_quat), opt_pos=quat_rotate(alignment.q_earth_omc, synced.omc_pos),
-        movement=annotation.movement, description=description, groups=tuple(groups), info=info, extra=extra or {})
+        name=name,
+        rate=synced.imu.rate,
+        gyr=synced.imu.gyr,
+        acc=synced.imu.acc,
+        mag=synced.imu.mag,
+        opt_quat=alignment.apply(synced.omc_quat),
+        opt_pos=quat_rotate(alignment.q_earth_omc, synced.omc_pos),
+        movement=annotation.movement,
+        description=description,
+        groups=tuple(groups),
+        info=info,
+        extra=extra or {},
+    )
 
 
 def _load_config(config: str | Path | dict) -> tuple[dict, Path, str]:
@@ -231,15 +263,25 @@ def build(config: str | Path | dict, out_dir: str | Path, formats: tuple[str, ..
         name = str(key(t, "name", ctx))
         spec = t.get("alignment", cfg.get("alignment"))
         if spec is None:
-            raise DataError(f"no alignment for trial '{name}'", where=where,
-                            hint="give 'alignment' (a recording or an alignment JSON) globally or per trial")
+            raise DataError(
+                f"no alignment for trial '{name}'",
+                where=where,
+                hint="give 'alignment' (a recording or an alignment JSON) globally or per trial",
+            )
         label, alignment = alignment_of(spec, ctx)
         synced = synchronize(read_imu(resolve(key(t, "imu", ctx))), read_omc(resolve(key(t, "omc", ctx))))
         intervals = resolve(t["intervals"]) if t.get("intervals") else None
         annotation = annotate_motion(synced.imu.gyr, synced.imu.rate, synced.omc_pos, intervals=intervals)
         extra = {"prep": {"sync": synced.sync.as_dict(), "alignment": label, "annotation": annotation.source}}
-        record = aligned_record(name, synced, alignment, annotation, description=str(t.get("description", "")),
-                                groups=tuple(t.get("groups", [])), extra=extra)
+        record = aligned_record(
+            name,
+            synced,
+            alignment,
+            annotation,
+            description=str(t.get("description", "")),
+            groups=tuple(t.get("groups", [])),
+            extra=extra,
+        )
         records.append(record)
         gt = float(np.isfinite(record.opt_quat).all(axis=1).mean())
         built.append(BuiltTrial(name, synced.sync, annotation, len(record.gyr), gt))
@@ -250,10 +292,21 @@ def build(config: str | Path | dict, out_dir: str | Path, formats: tuple[str, ..
 def synced_record(name: str, synced: SyncedRecording, annotation: Annotation) -> TrialRecord:
     """A synchronized but not yet aligned recording in BROAD format (input of ``prep align``):
     ``opt_quat`` is still body-to-OMC and ``opt_pos`` in the OMC frame."""
-    info = (f"{name}\nsynchronized by broadbench prep (offset {synced.sync.offset_s:.6f} s, drift "
-            f"{synced.sync.drift_ppm:.2f} ppm), NOT aligned: opt_quat is marker-body-to-OMC-frame, opt_pos in the OMC frame.")
-    return TrialRecord(name=name, rate=synced.imu.rate, gyr=synced.imu.gyr, acc=synced.imu.acc, mag=synced.imu.mag,
-                       opt_quat=synced.omc_quat, opt_pos=synced.omc_pos, movement=annotation.movement, info=info)
+    info = (
+        f"{name}\nsynchronized by broadbench prep (offset {synced.sync.offset_s:.6f} s, drift "
+        f"{synced.sync.drift_ppm:.2f} ppm), NOT aligned: opt_quat is marker-body-to-OMC-frame, opt_pos in the OMC frame."
+    )
+    return TrialRecord(
+        name=name,
+        rate=synced.imu.rate,
+        gyr=synced.imu.gyr,
+        acc=synced.imu.acc,
+        mag=synced.imu.mag,
+        opt_quat=synced.omc_quat,
+        opt_pos=synced.omc_pos,
+        movement=annotation.movement,
+        info=info,
+    )
 
 
 def sync_files(imu_path: str | Path, omc_path: str | Path, out: str | Path | None = None) -> SyncedRecording:
@@ -291,6 +344,19 @@ def annotate_file(path: str | Path, out: str | Path | None = None, **options) ->
     t = load_trial(path)
     ann = annotate_motion(t.gyr, t.rate, t.opt_pos, **options)
     if out is not None:
-        write_trial(TrialRecord(t.name, t.rate, t.gyr, t.acc, t.mag, t.opt_quat, t.opt_pos, ann.movement,
-                                description=t.description, info=t.description), out)
+        write_trial(
+            TrialRecord(
+                t.name,
+                t.rate,
+                t.gyr,
+                t.acc,
+                t.mag,
+                t.opt_quat,
+                t.opt_pos,
+                ann.movement,
+                description=t.description,
+                info=t.description,
+            ),
+            out,
+        )
     return AnnotateResult(ann, float(np.mean(ann.movement == t.movement)))

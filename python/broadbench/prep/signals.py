@@ -73,5 +73,3 @@ def central_rate(quat: np.ndarray, rate: float) -> np.ndarray:
     if len(q) > 2:
         out[1:-1] = quat_to_rotvec(quat_mul(quat_conj(q[:-2]), q[2:])) * (rate / 2)
     return out
-
-

@@ -116,8 +116,9 @@ def omc_rate_norm(omc_quat: np.ndarray, omc_rate: float) -> tuple[np.ndarray, np
     return lowpass(fill_gaps(w, valid), omc_rate), good
 
 
-def _coarse_offset(a: np.ndarray, imu_rate: float, b: np.ndarray, b_ok: np.ndarray, omc_rate: float,
-                   min_overlap: float) -> float:
+def _coarse_offset(
+    a: np.ndarray, imu_rate: float, b: np.ndarray, b_ok: np.ndarray, omc_rate: float, min_overlap: float
+) -> float:
     """Offset (s) minimizing the RMSE of the two norms on a regular grid, with scale 1."""
     h = COARSE_STEP_S
     ga = np.interp(np.arange(0, len(a) / imu_rate, h), np.arange(len(a)) / imu_rate, a)
@@ -138,14 +139,18 @@ def _coarse_offset(a: np.ndarray, imu_rate: float, b: np.ndarray, b_ok: np.ndarr
     need = min_overlap * min(len(ga), int(wb.sum()))
     ok = n >= max(need, 1.0)
     if not ok.any():
-        raise DataError("the recordings are too short to overlap", where="sync",
-                        hint="lower min_overlap or check the sampling rates")
+        raise DataError(
+            "the recordings are too short to overlap",
+            where="sync",
+            hint="lower min_overlap or check the sampling rates",
+        )
     rmse2 = np.where(ok, sse / np.maximum(n, 1.0), np.inf)
     return float(lags[int(np.argmin(rmse2))] * h)
 
 
-def sync(gyr: np.ndarray, imu_rate: float, omc_quat: np.ndarray, omc_rate: float, *,
-         min_overlap: float = 0.5) -> SyncResult:
+def sync(
+    gyr: np.ndarray, imu_rate: float, omc_quat: np.ndarray, omc_rate: float, *, min_overlap: float = 0.5
+) -> SyncResult:
     """Estimates the time offset and clock scale between an IMU and an OMC recording.
 
     ``gyr`` (N, 3) rad/s on the IMU clock; ``omc_quat`` (M, 4) OMC orientations (w first, NaN in
@@ -156,8 +161,9 @@ def sync(gyr: np.ndarray, imu_rate: float, omc_quat: np.ndarray, omc_rate: float
     omc_quat = _check("omc_quat", omc_quat, 4)
     imu_rate, omc_rate = _check_rate("imu_rate", imu_rate), _check_rate("omc_rate", omc_rate)
     if not valid_rows(gyr).all():
-        raise DataError(f"has NaN/Inf at sample {int(np.argmin(valid_rows(gyr)))}", where="gyr",
-                        hint="IMU channels must be finite")
+        raise DataError(
+            f"has NaN/Inf at sample {int(np.argmin(valid_rows(gyr)))}", where="gyr", hint="IMU channels must be finite"
+        )
     a = imu_rate_norm(gyr, imu_rate)
     b, b_ok = omc_rate_norm(quat_normalize(omc_quat), omc_rate)
     coarse = _coarse_offset(a, imu_rate, b, b_ok, omc_rate, min_overlap)
@@ -171,8 +177,11 @@ def sync(gyr: np.ndarray, imu_rate: float, omc_quat: np.ndarray, omc_rate: float
     j_near = np.clip(np.rint(u0 * omc_rate).astype(np.int64), 0, len(b) - 1)
     use = inside & b_ok[j_near]
     if use.sum() < 10 * imu_rate:
-        raise DataError(f"only {use.sum() / imu_rate:.1f} s of overlap with valid OMC data", where="sync",
-                        hint="the recordings must share at least 10 s of motion")
+        raise DataError(
+            f"only {use.sum() / imu_rate:.1f} s of overlap with valid OMC data",
+            where="sync",
+            hint="the recordings must share at least 10 s of motion",
+        )
     tu, au = t[use], a[use]
     ts, te = tu[0], tu[-1]
     ramp = (tu - ts) / (te - ts)
@@ -191,16 +200,31 @@ def sync(gyr: np.ndarray, imu_rate: float, omc_quat: np.ndarray, omc_rate: float
     # Solve for the change from x0, starting at exactly zero: the solvers size their first step
     # from |x0|, and a start near (not at) zero would make it vanishingly small. The 10 ms scale
     # keeps that first step inside the basin of the 10 Hz signal.
-    fit = least_squares(lambda dx: residuals(x0 + dx), np.zeros(2), jac=lambda dx: jac(x0 + dx), method="trf",
-                        x_scale=0.01, xtol=1e-12, ftol=1e-12, gtol=1e-12)
+    fit = least_squares(
+        lambda dx: residuals(x0 + dx),
+        np.zeros(2),
+        jac=lambda dx: jac(x0 + dx),
+        method="trf",
+        x_scale=0.01,
+        xtol=1e-12,
+        ftol=1e-12,
+        gtol=1e-12,
+    )
     ds, de = x0 + fit.x
     # u = α·t + β  ⇔  t = (u − β) / α.
     alpha = 1 - (de - ds) / (te - ts)
     beta = -coarse - ds + (de - ds) * ts / (te - ts)
     rmse = float(np.sqrt(np.mean(fit.fun**2)))
-    return SyncResult(offset_s=float(-beta / alpha), scale=float(1 / alpha), imu_rate=imu_rate,
-                      omc_rate=omc_rate, n_imu=len(gyr), rmse_dps=float(np.rad2deg(rmse)),
-                      coarse_offset_s=coarse, n_used=int(use.sum()))
+    return SyncResult(
+        offset_s=float(-beta / alpha),
+        scale=float(1 / alpha),
+        imu_rate=imu_rate,
+        omc_rate=omc_rate,
+        n_imu=len(gyr),
+        rmse_dps=float(np.rad2deg(rmse)),
+        coarse_offset_s=coarse,
+        n_used=int(use.sum()),
+    )
 
 
 def _local_shifts(au, spline, tu, coarse, ramp) -> np.ndarray:

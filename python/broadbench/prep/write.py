@@ -36,8 +36,14 @@ class TrialRecord(Trial):
     """Additional trials.json keys for this trial (e.g. the preprocessing parameters)."""
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {"imu_gyr": self.gyr, "imu_acc": self.acc, "imu_mag": self.mag, "opt_quat": self.opt_quat,
-                "opt_pos": self.opt_pos, "movement": self.movement}
+        return {
+            "imu_gyr": self.gyr,
+            "imu_acc": self.acc,
+            "imu_mag": self.mag,
+            "opt_quat": self.opt_quat,
+            "opt_pos": self.opt_pos,
+            "movement": self.movement,
+        }
 
 
 def atomic_write(path: Path, write) -> Path:
@@ -91,7 +97,9 @@ def write_index(folder: str | Path, records: list[TrialRecord], groups: list[dic
     defined = {g["name"]: dict(g) for g in (groups or [])}
     ordered = [{"name": "all_trials", "level": 0, "category": ""}] + [
         {"name": g["name"], "level": int(g.get("level", 1)), "category": g.get("category", "")}
-        for g in (groups or []) if g["name"] != "all_trials"]
+        for g in (groups or [])
+        if g["name"] != "all_trials"
+    ]
     for r in records:
         for g in r.groups:
             if g not in defined and g != "all_trials":
@@ -105,8 +113,13 @@ def write_index(folder: str | Path, records: list[TrialRecord], groups: list[dic
     return atomic_write(folder / "trials.json", lambda tmp: tmp.write_text(text + "\n", encoding="utf-8"))
 
 
-def write_dataset(root: str | Path, records: list[TrialRecord], *, formats: tuple[str, ...] = FORMATS,
-                  groups: list[dict] | None = None) -> dict[str, list[Path]]:
+def write_dataset(
+    root: str | Path,
+    records: list[TrialRecord],
+    *,
+    formats: tuple[str, ...] = FORMATS,
+    groups: list[dict] | None = None,
+) -> dict[str, list[Path]]:
     """Writes trials and their index in BROAD's folder layout; returns the files per format."""
     root = Path(root)
     unknown = [f for f in formats if f not in FORMATS]

@@ -44,10 +44,16 @@ class Report:
     skipped: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict:
-        return {"out_dir": str(self.out_dir), "html": str(self.html), "algorithms": self.algorithms,
-                "n_trials": self.n_trials, "n_trials_total": self.n_trials_total,
-                "figures": {k: [str(p) for p in v] for k, v in self.figures.items()},
-                "tables": {k: [str(p) for p in v] for k, v in self.tables.items()}, "skipped": self.skipped}
+        return {
+            "out_dir": str(self.out_dir),
+            "html": str(self.html),
+            "algorithms": self.algorithms,
+            "n_trials": self.n_trials,
+            "n_trials_total": self.n_trials_total,
+            "figures": {k: [str(p) for p in v] for k, v in self.figures.items()},
+            "tables": {k: [str(p) for p in v] for k, v in self.tables.items()},
+            "skipped": self.skipped,
+        }
 
 
 def _display_label(algorithm: str, variant: str) -> str:
@@ -66,8 +72,9 @@ def safe_name(label: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "_", label)
 
 
-def load_results(store, algorithms: list[str] | None = None, *, seed: int = 0,
-                 n_bootstrap: int = N_BOOTSTRAP) -> list[AlgorithmResult]:
+def load_results(
+    store, algorithms: list[str] | None = None, *, seed: int = 0, n_bootstrap: int = N_BOOTSTRAP
+) -> list[AlgorithmResult]:
     """The stored grid and its summary for each ``name`` or ``name@variant`` (default: everything stored);
     ``seed`` and ``n_bootstrap`` as for ``broadbench search``, so the CI is the one it printed."""
     from broadbench.search import summarize
@@ -96,8 +103,11 @@ def _trial_hashes(store, results: list[AlgorithmResult]) -> list[tuple[str, str]
     for r in results:
         names = set(r.grid.trial_names) if r.grid is not None else set()
         version = r.summary.get("version")
-        pairs |= {(row["trial"], row["file_hash"]) for row in store.rows(r.algorithm, r.variant)
-                  if row["trial"] in names and (not version or row["version"] == version)}
+        pairs |= {
+            (row["trial"], row["file_hash"])
+            for row in store.rows(r.algorithm, r.variant)
+            if row["trial"] in names and (not version or row["version"] == version)
+        }
     return sorted(pairs)
 
 
@@ -124,9 +134,16 @@ def _save(fig: Figure, out: Path, stem: str, formats: tuple[str, ...]) -> tuple[
     return paths, buf.getvalue()
 
 
-def build_report_from_results(results: list[AlgorithmResult], out_dir: str | Path, *, data=None,
-                              trial_hashes: list[tuple[str, str]] = (), command: str | None = None,
-                              source: str = "", formats: tuple[str, ...] = FORMATS) -> Report:
+def build_report_from_results(
+    results: list[AlgorithmResult],
+    out_dir: str | Path,
+    *,
+    data=None,
+    trial_hashes: list[tuple[str, str]] = (),
+    command: str | None = None,
+    source: str = "",
+    formats: tuple[str, ...] = FORMATS,
+) -> Report:
     """Writes figures (``figures/``), tables (``tables/``) and ``report.html`` for these results."""
     if not results:
         raise SelectionError("no results to report", hint="run `broadbench search ALGO` first")
@@ -144,8 +161,9 @@ def build_report_from_results(results: list[AlgorithmResult], out_dir: str | Pat
                 if old.is_file() and old.suffix.lstrip(".") in suffixes:
                     old.unlink()
     except OSError as e:
-        raise DataError(f"cannot create the report folder ({e.strerror})", where=str(out),
-                        hint="give another -o DIR") from None
+        raise DataError(
+            f"cannot create the report folder ({e.strerror})", where=str(out), hint="give another -o DIR"
+        ) from None
     palette = Palette(r.label for r in results)
     n, total = common_trial_count(results)
     note = trials_note(n, total)
@@ -155,8 +173,9 @@ def build_report_from_results(results: list[AlgorithmResult], out_dir: str | Pat
     def add(key: str, title: str, caption: str, fig: Figure) -> None:
         paths, svg = _save(fig, fig_dir, key, formats)
         report.figures[key] = paths
-        blocks.append(FigureBlock(key, title, f"{caption} {note[0].upper()}{note[1:]}.", svg,
-                                  float(fig.get_size_inches()[0])))
+        blocks.append(
+            FigureBlock(key, title, f"{caption} {note[0].upper()}{note[1:]}.", svg, float(fig.get_size_inches()[0]))
+        )
 
     for r in results:
         k = len(r.param_names)
@@ -166,43 +185,74 @@ def build_report_from_results(results: list[AlgorithmResult], out_dir: str | Pat
                 report.skipped.append(f"Figure 8 for {r.label}: only one stored setting, nothing to plot against.")
             continue
         if k == 1:
-            add(key, f"Figure 8 — {r.label}: mean RMSE against {r.param_names[0]}",
+            add(
+                key,
+                f"Figure 8 — {r.label}: mean RMSE against {r.param_names[0]}",
                 "Mean over trials of the total, heading and inclination RMSE for every stored setting; star: TAGP "
                 "setting (total-error optimum), dots: the optimum of heading and inclination on their own.",
-                F.figure_parameter(r, palette))
+                F.figure_parameter(r, palette),
+            )
         elif k == 2:
-            add(key, f"Figure 8 — {r.label}: mean total RMSE over {' × '.join(r.param_names)}",
+            add(
+                key,
+                f"Figure 8 — {r.label}: mean total RMSE over {' × '.join(r.param_names)}",
                 "Mean total RMSE over trials for every stored setting; colour saturates at twice the optimum; "
-                "star: TAGP setting.", F.figure_parameter(r, palette))
+                "star: TAGP setting.",
+                F.figure_parameter(r, palette),
+            )
         else:
-            add(key, f"Figure 8 — {r.label}: best mean RMSE against each of its {k} parameters",
+            add(
+                key,
+                f"Figure 8 — {r.label}: best mean RMSE against each of its {k} parameters",
                 "One panel per parameter: for each stored value, the smallest mean RMSE over trials among the "
                 "stored settings with that value (the other parameters at their best); star: TAGP setting.",
-                F.figure_parameter(r, palette))
+                F.figure_parameter(r, palette),
+            )
     # Beyond four algorithms the group bars get too thin to read, and the two best are the pair to compare.
     ranked = sorted(results, key=lambda r: (r.six_d, np.nan_to_num(r.tagp[r.primary], nan=np.inf), r.label))
     shown, left_out = ranked[:FIG9_MAX], ranked[FIG9_MAX:]
     pair = (shown[0], shown[1]) if len(shown) >= 2 else None
-    add("fig09_groups", "Figure 9 — errors per group of trials",
+    add(
+        "fig09_groups",
+        "Figure 9 — errors per group of trials",
         "Bars: mean RMSE of each group's present trials at the algorithm's TAGP setting; white dots: the same with "
         "every trial at its own optimal setting (ITOP-style)."
         + (f" Right: {pair[0].label} minus {pair[1].label} at their TAGP settings." if pair else "")
-        + (f" The {len(shown)} best by TAGP are shown; left out: {', '.join(r.label for r in left_out)} "
-           "(see the group table)." if left_out else ""),
-        F.figure_groups(shown, palette, pair))
+        + (
+            f" The {len(shown)} best by TAGP are shown; left out: {', '.join(r.label for r in left_out)} "
+            "(see the group table)."
+            if left_out
+            else ""
+        ),
+        F.figure_groups(shown, palette, pair),
+    )
     # Untunable baselines sit an order of magnitude above real filters and would flatten their bars;
     # they stay in the tables, and the caption names what was left out.
     tuned = [r for r in results if r.param_names]
     compared, baselines = (tuned, [r for r in results if not r.param_names]) if len(tuned) >= 2 else (results, [])
-    left_out = (" Left out for scale (no parameters to tune; see the leaderboard): "
-                + ", ".join(f"{r.label} {r.tagp[r.primary]:.2f}°" for r in baselines) + ".") if baselines else ""
-    add("fig10_tagp", "Figure 10 — TAGP of every algorithm",
+    left_out = (
+        (
+            " Left out for scale (no parameters to tune; see the leaderboard): "
+            + ", ".join(f"{r.label} {r.tagp[r.primary]:.2f}°" for r in baselines)
+            + "."
+        )
+        if baselines
+        else ""
+    )
+    add(
+        "fig10_tagp",
+        "Figure 10 — TAGP of every algorithm",
         "Mean RMSE over trials at each algorithm's TAGP setting: total, and its heading and inclination parts."
-        + left_out, F.figure_tagp(compared, palette))
-    add("generalization", "Generalization — TAGP against cross-validated TAGP",
+        + left_out,
+        F.figure_tagp(compared, palette),
+    )
+    add(
+        "generalization",
+        "Generalization — TAGP against cross-validated TAGP",
         "TAGP is tuned on the trials it is scored on; cross-validated TAGP tunes on the other trials "
         "(or groups) and scores the held-out ones. Whiskers: bootstrap 95 % CI of TAGP over trials." + left_out,
-        F.figure_generalization(compared, palette))
+        F.figure_generalization(compared, palette),
+    )
     trial_names = sorted({t for r in results if r.grid is not None for t in r.grid.trial_names})
     try:
         stats, n_total = _dataset_stats(data, trial_names)
@@ -210,9 +260,12 @@ def build_report_from_results(results: list[AlgorithmResult], out_dir: str | Pat
         report.skipped.append(f"Figure 4 (dataset characterization) needs the trial files: {e.one_line()}")
     else:
         if stats:
-            add("fig04_dataset", "Figure 4 — motion characteristics of the trials",
+            add(
+                "fig04_dataset",
+                "Figure 4 — motion characteristics of the trials",
                 "RMS over the motion phases of the angular-rate norm and of |acc| − 9.81 m/s², per trial.",
-                F.figure_dataset(stats, n_total))
+                F.figure_dataset(stats, n_total),
+            )
         else:
             report.skipped.append("Figure 4: none of the reported trials is present in the dataset folder.")
     tables = [leaderboard_table(results), group_table(results), trial_table(results)]
@@ -228,28 +281,61 @@ def build_report_from_results(results: list[AlgorithmResult], out_dir: str | Pat
         ("command", command or "— (library call)"),
         ("results", source or "—"),
         ("trials", note),
-        ("algorithms", "; ".join(f"{r.label} (version {r.summary.get('version') or '—'}, "
-                                 f"{r.summary.get('n_settings', len(r.grid.settings) if r.grid else 1)} settings)"
-                                 for r in results)),
+        (
+            "algorithms",
+            "; ".join(
+                f"{r.label} (version {r.summary.get('version') or '—'}, "
+                f"{r.summary.get('n_settings', len(r.grid.settings) if r.grid else 1)} settings)"
+                for r in results
+            ),
+        ),
     ]
-    report.html.write_text(render_html(
-        title="broadbench report", caveat=f"All aggregates are means over {note}.", provenance=provenance,
-        leaderboard=tables[0], figures=blocks, tables=tables[1:], hashes=list(trial_hashes),
-        skipped=report.skipped), encoding="utf-8")
+    report.html.write_text(
+        render_html(
+            title="broadbench report",
+            caveat=f"All aggregates are means over {note}.",
+            provenance=provenance,
+            leaderboard=tables[0],
+            figures=blocks,
+            tables=tables[1:],
+            hashes=list(trial_hashes),
+            skipped=report.skipped,
+        ),
+        encoding="utf-8",
+    )
     return report
 
 
-def build_report(store, algorithms: list[str] | None, out_dir: str | Path, *, data=None, command: str | None = None,
-                 formats: tuple[str, ...] = FORMATS, seed: int = 0, n_bootstrap: int = N_BOOTSTRAP) -> Report:
+def build_report(
+    store,
+    algorithms: list[str] | None,
+    out_dir: str | Path,
+    *,
+    data=None,
+    command: str | None = None,
+    formats: tuple[str, ...] = FORMATS,
+    seed: int = 0,
+    n_bootstrap: int = N_BOOTSTRAP,
+) -> Report:
     """The report of a results store (a :class:`~broadbench.store.ResultsStore` or its path)."""
     from broadbench.store import ResultsStore
 
     if not isinstance(store, ResultsStore):
         path = Path(store)
         if not path.is_file():
-            raise DataError("results store not found", where=str(path),
-                            hint="run `broadbench search ALGO` first, or give --store PATH")
+            raise DataError(
+                "results store not found",
+                where=str(path),
+                hint="run `broadbench search ALGO` first, or give --store PATH",
+            )
         store = ResultsStore(path)
     results = load_results(store, algorithms, seed=seed, n_bootstrap=n_bootstrap)
-    return build_report_from_results(results, out_dir, data=data, trial_hashes=_trial_hashes(store, results),
-                                     command=command, source=str(store.path), formats=formats)
+    return build_report_from_results(
+        results,
+        out_dir,
+        data=data,
+        trial_hashes=_trial_hashes(store, results),
+        command=command,
+        source=str(store.path),
+        formats=formats,
+    )

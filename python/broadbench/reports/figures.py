@@ -20,12 +20,41 @@ from broadbench import trials_note
 from broadbench.metrics import METRICS, Metric
 from broadbench.quality import TrialStats, runs
 from broadbench.reports.results import AlgorithmResult, common_trial_count, format_params
-from broadbench.reports.style import (DOUBLE_COLUMN_IN, HATCH, LINESTYLE, METRIC_LABEL, MOTION_SHADE, NEUTRAL,
-                                      SINGLE_COLUMN_IN, Palette, figure_style)
+from broadbench.reports.style import (
+    DOUBLE_COLUMN_IN,
+    HATCH,
+    LINESTYLE,
+    METRIC_LABEL,
+    MOTION_SHADE,
+    NEUTRAL,
+    SINGLE_COLUMN_IN,
+    Palette,
+    figure_style,
+)
 
 _METRIC_MARKER = {Metric.TOTAL: "o", Metric.HEADING: "^", Metric.INCLINATION: "s"}
-_GREEK = {"alpha", "beta", "gamma", "delta", "epsilon", "zeta", "eta", "theta", "kappa", "lambda", "mu", "nu",
-          "xi", "rho", "sigma", "tau", "phi", "chi", "psi", "omega"}
+_GREEK = {
+    "alpha",
+    "beta",
+    "gamma",
+    "delta",
+    "epsilon",
+    "zeta",
+    "eta",
+    "theta",
+    "kappa",
+    "lambda",
+    "mu",
+    "nu",
+    "xi",
+    "rho",
+    "sigma",
+    "tau",
+    "phi",
+    "chi",
+    "psi",
+    "omega",
+}
 
 
 def param_symbol(name: str) -> str:
@@ -45,7 +74,7 @@ def param_symbol(name: str) -> str:
         return rf"${head(first)}_\mathrm{{{subscript}}}$"
     for greek in sorted(_GREEK, key=len, reverse=True):
         if name.startswith(greek) and len(name) > len(greek) and name[len(greek)].isupper():
-            return rf"$\{greek}_\mathrm{{{name[len(greek):]}}}$"
+            return rf"$\{greek}_\mathrm{{{name[len(greek) :]}}}$"
     m = re.fullmatch(r"([A-Z])([a-z0-9]{1,2})", name)
     return rf"${m[1]}_\mathrm{{{m[2]}}}$" if m else name
 
@@ -80,6 +109,7 @@ def _note(fig: Figure, n: int, total: int, title: str = "") -> None:
 
 # Figure 8 ------------------------------------------------------------------------------------------------------
 
+
 def plot_parameter_curve(ax: Axes, result: AlgorithmResult, color: str) -> Axes:
     """Figure 8a: mean RMSE of the three metrics against a single parameter; the optimum of each marked,
     the TAGP setting (the total-error optimum) as a star."""
@@ -97,9 +127,19 @@ def plot_parameter_curve(ax: Axes, result: AlgorithmResult, color: str) -> Axes:
         label = METRIC_LABEL[metric]
         if name in params and np.isfinite(value):
             primary = metric is result.primary
-            ax.plot(params[name], value, "*" if primary else "o", color=color, markeredgecolor="black",
-                    markeredgewidth=0.6, markersize=9 if primary else 5, zorder=5)
-            label += f": min {value:.2f}° at {symbol} = {params[name]:g}" + (" (TAGP)" if metric is Metric.TOTAL else "")
+            ax.plot(
+                params[name],
+                value,
+                "*" if primary else "o",
+                color=color,
+                markeredgecolor="black",
+                markeredgewidth=0.6,
+                markersize=9 if primary else 5,
+                zorder=5,
+            )
+            label += f": min {value:.2f}° at {symbol} = {params[name]:g}" + (
+                " (TAGP)" if metric is Metric.TOTAL else ""
+            )
         elif not result.meaningful(metric):
             label += ": — (6D: heading not observable)"
         handles.append(Line2D([], [], color=color, linestyle=LINESTYLE[metric], label=label))
@@ -143,12 +183,23 @@ def plot_parameter_map(ax: Axes, result: AlgorithmResult, cmap: str = "viridis")
             ax.clabel(contours, fmt="%.1f", fontsize=5)
     else:  # scattered settings from a continuous optimizer
         mesh = ax.scatter(x, y, c=z, cmap=cmap, vmin=vmin, vmax=vmax, s=8)
-    ax.figure.colorbar(mesh, ax=ax, label=f"mean {METRIC_LABEL[metric]} RMSE [°]",
-                       extend="max" if finite.size and finite.max() > vmax else "neither")
+    ax.figure.colorbar(
+        mesh,
+        ax=ax,
+        label=f"mean {METRIC_LABEL[metric]} RMSE [°]",
+        extend="max" if finite.size and finite.max() > vmax else "neither",
+    )
     params, value = result.objective(metric)
     if x_name in params and y_name in params:  # the title gives its value; a legend would hide cells
-        ax.plot(params[x_name], params[y_name], "*", color="white", markeredgecolor="black", markersize=11,
-                markeredgewidth=0.7)
+        ax.plot(
+            params[x_name],
+            params[y_name],
+            "*",
+            color="white",
+            markeredgecolor="black",
+            markersize=11,
+            markeredgewidth=0.7,
+        )
     _param_axis(ax, "x", result, x_name, xs)
     _param_axis(ax, "y", result, y_name, ys)
     ax.grid(False)
@@ -175,16 +226,31 @@ def plot_parameter_profile(ax: Axes, result: AlgorithmResult, name: str, color: 
     values = np.array([s[name] for s in settings])
     xs = np.unique(values)
     with np.errstate(invalid="ignore"):
-        profile = np.array([np.nanmin(np.where((values == v)[:, None], mean, np.nan), axis=0)
-                            if np.isfinite(mean[values == v]).any() else np.full(3, np.nan) for v in xs])
+        profile = np.array(
+            [
+                np.nanmin(np.where((values == v)[:, None], mean, np.nan), axis=0)
+                if np.isfinite(mean[values == v]).any()
+                else np.full(3, np.nan)
+                for v in xs
+            ]
+        )
     # Marks, no lines: settings from an optimiser or a sweep are not neighbours, a line would invent a curve.
     for k, metric in enumerate(METRICS):
-        ax.plot(xs, profile[:, k], linestyle="none", color=color, marker=_METRIC_MARKER[metric], markersize=3.5,
-                fillstyle="full" if metric is Metric.TOTAL else "none", label=METRIC_LABEL[metric])
+        ax.plot(
+            xs,
+            profile[:, k],
+            linestyle="none",
+            color=color,
+            marker=_METRIC_MARKER[metric],
+            markersize=3.5,
+            fillstyle="full" if metric is Metric.TOTAL else "none",
+            label=METRIC_LABEL[metric],
+        )
     params, value = result.objective(result.primary)
     if name in params:
-        ax.plot(params[name], value, "*", color=color, markeredgecolor="black", markeredgewidth=0.6, markersize=9,
-                zorder=5)
+        ax.plot(
+            params[name], value, "*", color=color, markeredgecolor="black", markeredgewidth=0.6, markersize=9, zorder=5
+        )
     finite = profile[np.isfinite(profile)]
     if finite.size and np.isfinite(value):
         ax.set_ylim(0, min(float(finite.max()) * 1.05, 4.0 * value))
@@ -218,24 +284,30 @@ def _figure_profiles(result: AlgorithmResult, color: str) -> Figure:
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
     for ax, name in zip(axes, names):
         plot_parameter_profile(ax, result, name, color)
-    for ax in axes[len(names):]:
+    for ax in axes[len(names) :]:
         ax.set_visible(False)
     what = "inclination optimum" if result.six_d else "TAGP"
     # The full setting of a many-parameter optimum is too long for a title; the leaderboard has it.
-    _note(fig, result.n_trials, result.n_trials_total,
-          f"{result.label} ★ {what} {result.objective(result.primary)[1]:.2f}° (its setting: see the leaderboard)")
+    _note(
+        fig,
+        result.n_trials,
+        result.n_trials_total,
+        f"{result.label} ★ {what} {result.objective(result.primary)[1]:.2f}° (its setting: see the leaderboard)",
+    )
     fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncols=3)
     return fig
 
 
 # Figure 9 ------------------------------------------------------------------------------------------------------
 
+
 def _group_label(name: str, n: int) -> str:
     return f"{name.replace('_', ' ')} ({n})" if n else f"{name.replace('_', ' ')} (none present)"
 
 
-def plot_group_errors(ax: Axes, results: list[AlgorithmResult], metric: Metric, palette: Palette,
-                      *, show_labels: bool = True) -> Axes:
+def plot_group_errors(
+    ax: Axes, results: list[AlgorithmResult], metric: Metric, palette: Palette, *, show_labels: bool = True
+) -> Axes:
     """Figure 9, one metric: per group the mean RMSE at the TAGP setting (bars) and with each trial at
     its own optimal setting (black dots, ITOP-style); groups top to bottom in trials.json order."""
     names = list(results[0].groups())
@@ -249,8 +321,16 @@ def plot_group_errors(ax: Axes, results: list[AlgorithmResult], metric: Metric, 
         itop = np.array([groups[g][2][metric] if g in groups else np.nan for g in names])
         ax.barh(positions + offset, tagp, height=height * 0.92, color=palette[r.label], label=r.label)
         # White with a black rim (the paper's dots are black): visible on every bar colour, black included.
-        ax.plot(itop, positions + offset, "o", markerfacecolor="white", markeredgecolor="black", markersize=3,
-                markeredgewidth=0.6, linestyle="")
+        ax.plot(
+            itop,
+            positions + offset,
+            "o",
+            markerfacecolor="white",
+            markeredgecolor="black",
+            markersize=3,
+            markeredgewidth=0.6,
+            linestyle="",
+        )
     counts = {g: n for g, (n, _, _) in results[0].groups().items()}
     ax.set_yticks(positions)
     if show_labels:
@@ -274,8 +354,16 @@ def plot_group_difference(ax: Axes, a: AlgorithmResult, b: AlgorithmResult, *, s
     height = 0.8 / len(METRICS)
     for k, metric in enumerate(METRICS):
         diff = np.array([ga[g][1][metric] - gb[g][1][metric] if g in gb else np.nan for g in names])
-        ax.barh(positions + (k - 1) * height, diff, height=height * 0.92, color="white", edgecolor=NEUTRAL,
-                hatch=HATCH[metric], linewidth=0.6, label=METRIC_LABEL[metric])
+        ax.barh(
+            positions + (k - 1) * height,
+            diff,
+            height=height * 0.92,
+            color="white",
+            edgecolor=NEUTRAL,
+            hatch=HATCH[metric],
+            linewidth=0.6,
+            label=METRIC_LABEL[metric],
+        )
     ax.axvline(0, color="black", linewidth=0.6)
     ax.set_yticks(positions)
     if show_labels:
@@ -287,8 +375,9 @@ def plot_group_difference(ax: Axes, a: AlgorithmResult, b: AlgorithmResult, *, s
     return ax
 
 
-def figure_groups(results: list[AlgorithmResult], palette: Palette,
-                  pair: tuple[AlgorithmResult, AlgorithmResult] | None = None) -> Figure:
+def figure_groups(
+    results: list[AlgorithmResult], palette: Palette, pair: tuple[AlgorithmResult, AlgorithmResult] | None = None
+) -> Figure:
     n_groups = len(results[0].groups())
     with figure_style():
         fig = Figure(figsize=(DOUBLE_COLUMN_IN, 1.2 + 0.09 * n_groups * max(2, len(results))))
@@ -296,12 +385,25 @@ def figure_groups(results: list[AlgorithmResult], palette: Palette,
         for k, (ax, metric) in enumerate(zip(axes, METRICS)):
             plot_group_errors(ax, results, metric, palette, show_labels=k == 0)
         handles = [Patch(color=palette[r.label], label=f"{r.label} at TAGP") for r in results]
-        handles.append(Line2D([], [], marker="o", markerfacecolor="white", markeredgecolor="black", linestyle="",
-                              markersize=3.5, markeredgewidth=0.6, label="per-trial optimal settings"))
+        handles.append(
+            Line2D(
+                [],
+                [],
+                marker="o",
+                markerfacecolor="white",
+                markeredgecolor="black",
+                linestyle="",
+                markersize=3.5,
+                markeredgewidth=0.6,
+                label="per-trial optimal settings",
+            )
+        )
         if pair is not None:
             plot_group_difference(axes[3], *pair)
-            handles += [Patch(facecolor="white", edgecolor=NEUTRAL, hatch=HATCH[m], label=f"difference, {METRIC_LABEL[m]}")
-                        for m in METRICS]
+            handles += [
+                Patch(facecolor="white", edgecolor=NEUTRAL, hatch=HATCH[m], label=f"difference, {METRIC_LABEL[m]}")
+                for m in METRICS
+            ]
         fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 4))
         n, total = common_trial_count(results)
         _note(fig, n, total)
@@ -315,6 +417,7 @@ def _tick(r: AlgorithmResult) -> str:
 
 # Figure 10 -----------------------------------------------------------------------------------------------------
 
+
 def plot_tagp(ax: Axes, results: list[AlgorithmResult], palette: Palette) -> Axes:
     """Figure 10: TAGP of every algorithm, total beside its heading and inclination parts, best first."""
     ordered = sorted(results, key=lambda r: (np.nan_to_num(r.tagp.total, nan=np.inf), r.label))
@@ -324,19 +427,47 @@ def plot_tagp(ax: Axes, results: list[AlgorithmResult], palette: Palette) -> Axe
             value = r.tagp[metric]
             x = i + (k - 1) * width
             solid = metric is Metric.TOTAL
-            ax.bar(x, value, width=width * 0.92, color=palette[r.label] if solid else "white",
-                   edgecolor=palette[r.label], hatch=HATCH[metric], linewidth=0.8)
+            ax.bar(
+                x,
+                value,
+                width=width * 0.92,
+                color=palette[r.label] if solid else "white",
+                edgecolor=palette[r.label],
+                hatch=HATCH[metric],
+                linewidth=0.8,
+            )
             if np.isfinite(value):
-                ax.annotate(f"{value:.2f}", (x, value), textcoords="offset points", xytext=(0, 1.5), ha="center",
-                            va="bottom", fontsize=5.5)
+                ax.annotate(
+                    f"{value:.2f}",
+                    (x, value),
+                    textcoords="offset points",
+                    xytext=(0, 1.5),
+                    ha="center",
+                    va="bottom",
+                    fontsize=5.5,
+                )
     ax.set_xticks(np.arange(len(ordered)))
-    ax.set_xticklabels([_tick(r) for r in ordered], rotation=30 if len(ordered) > 4 else 0,
-                       ha="right" if len(ordered) > 4 else "center")
+    ax.set_xticklabels(
+        [_tick(r) for r in ordered],
+        rotation=30 if len(ordered) > 4 else 0,
+        ha="right" if len(ordered) > 4 else "center",
+    )
     ax.set_ylabel("TAGP: mean RMSE [°]")
     ax.grid(axis="x", visible=False)
-    ax.legend(handles=[Patch(facecolor=NEUTRAL if m is Metric.TOTAL else "white", edgecolor=NEUTRAL,
-                             hatch=HATCH[m], label=METRIC_LABEL[m]) for m in METRICS],
-              loc="lower center", bbox_to_anchor=(0.5, 1.0), ncols=3)  # above: bars of any height stay clear
+    ax.legend(
+        handles=[
+            Patch(
+                facecolor=NEUTRAL if m is Metric.TOTAL else "white",
+                edgecolor=NEUTRAL,
+                hatch=HATCH[m],
+                label=METRIC_LABEL[m],
+            )
+            for m in METRICS
+        ],
+        loc="lower center",
+        bbox_to_anchor=(0.5, 1.0),
+        ncols=3,
+    )  # above: bars of any height stay clear
     ax.margins(y=0.08)
     return ax
 
@@ -351,15 +482,39 @@ def figure_tagp(results: list[AlgorithmResult], palette: Palette) -> Figure:
 
 # Generalization ------------------------------------------------------------------------------------------------
 
+
 def _generalization_handles() -> list[Line2D]:
     return [
         Line2D([], [], marker="o", color=NEUTRAL, linestyle="", label="TAGP ± bootstrap 95 % CI"),
-        Line2D([], [], marker="s", markerfacecolor="white", markeredgecolor=NEUTRAL, linestyle="",
-               label="CV: leave one trial out"),
-        Line2D([], [], marker="D", markerfacecolor="white", markeredgecolor=NEUTRAL, linestyle="",
-               label="CV: leave one group out"),
-        Line2D([], [], marker="o", markerfacecolor="white", markeredgecolor="black", markersize=3.5,
-               markeredgewidth=0.6, linestyle="", label="ITOP (per-trial optimal settings)"),
+        Line2D(
+            [],
+            [],
+            marker="s",
+            markerfacecolor="white",
+            markeredgecolor=NEUTRAL,
+            linestyle="",
+            label="CV: leave one trial out",
+        ),
+        Line2D(
+            [],
+            [],
+            marker="D",
+            markerfacecolor="white",
+            markeredgecolor=NEUTRAL,
+            linestyle="",
+            label="CV: leave one group out",
+        ),
+        Line2D(
+            [],
+            [],
+            marker="o",
+            markerfacecolor="white",
+            markeredgecolor="black",
+            markersize=3.5,
+            markeredgewidth=0.6,
+            linestyle="",
+            label="ITOP (per-trial optimal settings)",
+        ),
     ]
 
 
@@ -373,15 +528,33 @@ def plot_generalization(ax: Axes, results: list[AlgorithmResult], palette: Palet
         tagp = r.tagp[r.primary]
         yerr = np.array([[tagp - lo], [hi - tagp]]) if np.isfinite(lo) and np.isfinite(hi) else None
         ax.errorbar(i - 0.15, tagp, yerr=yerr, fmt="o", color=color, capsize=2.5, markersize=5, elinewidth=1)
-        ax.plot(i + 0.0, r.cv_loto, "s", markerfacecolor="white", markeredgecolor=color, markersize=5,
-                markeredgewidth=1.1)
-        ax.plot(i + 0.15, r.cv_logo, "D", markerfacecolor="white", markeredgecolor=color, markersize=4.5,
-                markeredgewidth=1.1)
-        ax.plot(i - 0.3, r.itop[r.primary], "o", markerfacecolor="white", markeredgecolor="black", markersize=3.5,
-                markeredgewidth=0.6)
+        ax.plot(
+            i + 0.0, r.cv_loto, "s", markerfacecolor="white", markeredgecolor=color, markersize=5, markeredgewidth=1.1
+        )
+        ax.plot(
+            i + 0.15,
+            r.cv_logo,
+            "D",
+            markerfacecolor="white",
+            markeredgecolor=color,
+            markersize=4.5,
+            markeredgewidth=1.1,
+        )
+        ax.plot(
+            i - 0.3,
+            r.itop[r.primary],
+            "o",
+            markerfacecolor="white",
+            markeredgecolor="black",
+            markersize=3.5,
+            markeredgewidth=0.6,
+        )
     ax.set_xticks(np.arange(len(ordered)))
-    ax.set_xticklabels([_tick(r) for r in ordered], rotation=30 if len(ordered) > 4 else 0,
-                       ha="right" if len(ordered) > 4 else "center")
+    ax.set_xticklabels(
+        [_tick(r) for r in ordered],
+        rotation=30 if len(ordered) > 4 else 0,
+        ha="right" if len(ordered) > 4 else "center",
+    )
     ax.set_xlim(-0.6, len(ordered) - 0.4)
     ax.set_ylabel("mean total RMSE [°]" if not any(r.six_d for r in ordered) else "mean RMSE [°] (6D: inclination)")
     ax.grid(axis="x", visible=False)
@@ -419,9 +592,17 @@ def plot_motion_characteristics(ax: Axes, stats: list[TrialStats], *, annotate: 
     for kind, (marker, color) in _KIND_STYLE.items():
         pts = [st for st in stats if motion_kind(st.groups) == kind]
         if pts:
-            ax.scatter([st.gyr_rms_dps for st in pts], [st.acc_rms for st in pts], marker=marker, s=18,
-                       facecolor=color, edgecolor="black", linewidth=0.4, alpha=0.9,
-                       label=f"{_KIND_LABEL[kind]} ({len(pts)})")
+            ax.scatter(
+                [st.gyr_rms_dps for st in pts],
+                [st.acc_rms for st in pts],
+                marker=marker,
+                s=18,
+                facecolor=color,
+                edgecolor="black",
+                linewidth=0.4,
+                alpha=0.9,
+                label=f"{_KIND_LABEL[kind]} ({len(pts)})",
+            )
     ax.set_xscale("log")
     ax.set_yscale("log")
     _plain_log_ticks(ax.xaxis, (10, 20, 30, 50, 100, 200, 300, 500, 1000))
@@ -452,8 +633,9 @@ def _label_points(ax: Axes, points: list[tuple[float, float, str]]) -> None:
     for (x, y, text), own in zip(points, markers):
         for dx, dy in spots:
             centre = own + (dx + 3.5, dy + 2)  # a two-digit label is ~7 × 4 pt
-            clear_of_markers = all(abs(centre[0] - m[0]) > 6 or abs(centre[1] - m[1]) > 4.5
-                                   for m in markers if m is not own)
+            clear_of_markers = all(
+                abs(centre[0] - m[0]) > 6 or abs(centre[1] - m[1]) > 4.5 for m in markers if m is not own
+            )
             clear_of_labels = all(abs(centre[0] - c[0]) > 8 or abs(centre[1] - c[1]) > 5 for c in labels)
             if clear_of_markers and clear_of_labels:
                 break
@@ -465,15 +647,18 @@ def figure_dataset(stats: list[TrialStats], n_total: int) -> Figure:
     with figure_style():
         fig = Figure(figsize=(SINGLE_COLUMN_IN, 2.8))
         plot_motion_characteristics(fig.add_subplot(), stats)
-        fig.suptitle(f"motion phases of {trials_note(len(stats), n_total)}", x=0.0, ha="left", fontsize=6,
-                     color="#555555")
+        fig.suptitle(
+            f"motion phases of {trials_note(len(stats), n_total)}", x=0.0, ha="left", fontsize=6, color="#555555"
+        )
     return fig
 
 
 # Per-trial error over time -------------------------------------------------------------------------------------
 
-def plot_error_timeseries(ax: Axes, time_s: np.ndarray, error_deg: np.ndarray, movement: np.ndarray, rate: float,
-                          metric: Metric, color: str) -> Axes:
+
+def plot_error_timeseries(
+    ax: Axes, time_s: np.ndarray, error_deg: np.ndarray, movement: np.ndarray, rate: float, metric: Metric, color: str
+) -> Axes:
     """One error angle over time, motion phases shaded (only those count for the RMSE)."""
     for start, stop in runs(movement):
         ax.axvspan(start / rate, stop / rate, color=MOTION_SHADE, linewidth=0, zorder=0)
@@ -483,15 +668,24 @@ def plot_error_timeseries(ax: Axes, time_s: np.ndarray, error_deg: np.ndarray, m
     rmse = float(np.sqrt(np.mean(error_deg[counted] ** 2))) if counted.any() else float("nan")
     symbol = {Metric.TOTAL: "e", Metric.HEADING: r"e_\mathrm{h}", Metric.INCLINATION: r"e_\mathrm{i}"}[Metric(metric)]
     ax.set_ylabel(f"${symbol}$ [°]")
-    ax.text(0.995, 0.95, f"{METRIC_LABEL[Metric(metric)]} RMSE {rmse:.2f}° (motion)", transform=ax.transAxes,
-            ha="right", va="top", fontsize=6.5, bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 1})
+    ax.text(
+        0.995,
+        0.95,
+        f"{METRIC_LABEL[Metric(metric)]} RMSE {rmse:.2f}° (motion)",
+        transform=ax.transAxes,
+        ha="right",
+        va="top",
+        fontsize=6.5,
+        bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 1},
+    )
     ax.set_ylim(bottom=0)
     ax.set_xlim(time_s[0], time_s[-1])
     return ax
 
 
-def figure_trial_errors(trial, angles_rad: np.ndarray, label: str, params: dict[str, float], color: str,
-                        *, six_d: bool = False) -> Figure:
+def figure_trial_errors(
+    trial, angles_rad: np.ndarray, label: str, params: dict[str, float], color: str, *, six_d: bool = False
+) -> Figure:
     """e(t), e_h(t), e_i(t) of one trial, stacked, with motion phases shaded; for a 6D estimate the
     heading and total panels are greyed and say why they mean nothing."""
     time_s = np.arange(len(angles_rad)) / trial.rate
@@ -501,13 +695,21 @@ def figure_trial_errors(trial, angles_rad: np.ndarray, label: str, params: dict[
         axes = fig.subplots(3, 1, sharex=True)
         for k, (ax, metric) in enumerate(zip(axes, METRICS)):
             meaningless = six_d and metric is not Metric.INCLINATION
-            plot_error_timeseries(ax, time_s, degrees[:, k], trial.movement, trial.rate, metric,
-                                  NEUTRAL if meaningless else color)
+            plot_error_timeseries(
+                ax, time_s, degrees[:, k], trial.movement, trial.rate, metric, NEUTRAL if meaningless else color
+            )
             if meaningless:
-                ax.text(0.005, 0.95, "6D: no magnetometer, heading not observable (it drifts from its start)",
-                        transform=ax.transAxes, ha="left", va="top", fontsize=6.5, color="#8a4b00",
-                        bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 1})
+                ax.text(
+                    0.005,
+                    0.95,
+                    "6D: no magnetometer, heading not observable (it drifts from its start)",
+                    transform=ax.transAxes,
+                    ha="left",
+                    va="top",
+                    fontsize=6.5,
+                    color="#8a4b00",
+                    bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 1},
+                )
         axes[-1].set_xlabel("time [s]")
-        axes[0].set_title(f"trial {trial.name} — {label} ({format_params(params)}); shaded: motion phases",
-                          loc="left")
+        axes[0].set_title(f"trial {trial.name} — {label} ({format_params(params)}); shaded: motion phases", loc="left")
     return fig

@@ -52,40 +52,62 @@ def svg_data_uri(svg: bytes) -> str:
     return "data:image/svg+xml;base64," + base64.b64encode(svg).decode("ascii")
 
 
-def render_html(*, title: str, caveat: str, provenance: list[tuple[str, str]], leaderboard: Table,
-                figures: list[FigureBlock], tables: list[Table], hashes: list[tuple[str, str]],
-                skipped: list[str]) -> str:
+def render_html(
+    *,
+    title: str,
+    caveat: str,
+    provenance: list[tuple[str, str]],
+    leaderboard: Table,
+    figures: list[FigureBlock],
+    tables: list[Table],
+    hashes: list[tuple[str, str]],
+    skipped: list[str],
+) -> str:
     esc = html.escape
     parts = [
-        "<!DOCTYPE html>", '<html lang="en">', "<head>", '<meta charset="utf-8">',
+        "<!DOCTYPE html>",
+        '<html lang="en">',
+        "<head>",
+        '<meta charset="utf-8">',
         '<meta name="viewport" content="width=device-width, initial-scale=1">',
         # No network: the report must render identically offline, so it may load nothing at all.
         "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; img-src data:; style-src 'unsafe-inline'\">",
-        f"<title>{esc(title)}</title>", f"<style>{_CSS}</style>", "</head>", "<body>",
-        f"<h1>{esc(title)}</h1>", f'<p class="caveat">{esc(caveat)}</p>',
+        f"<title>{esc(title)}</title>",
+        f"<style>{_CSS}</style>",
+        "</head>",
+        "<body>",
+        f"<h1>{esc(title)}</h1>",
+        f'<p class="caveat">{esc(caveat)}</p>',
         '<nav><a href="#leaderboard">Leaderboard</a> · '
         + " · ".join(f'<a href="#{esc(f.key)}">{esc(_short(f.title))}</a>' for f in figures)
         + ' · <a href="#tables">Tables</a> · <a href="#provenance">Provenance</a></nav>',
-        '<h2 id="leaderboard">Leaderboard</h2>', f'<div class="scroll">{leaderboard.to_html()}</div>',
+        '<h2 id="leaderboard">Leaderboard</h2>',
+        f'<div class="scroll">{leaderboard.to_html()}</div>',
         '<h2 id="figures">Figures</h2>',
     ]
     for f in figures:
         # Single-column figures drawn at print size look tiny on screen: show all at ~1.5x, within the page.
-        parts.append(f'<figure id="{esc(f.key)}"><img src="{svg_data_uri(f.svg)}" alt="{esc(f.title)}" '
-                     f'style="width: min(100%, {f.width_in * 150:.0f}px)">'
-                     f"<figcaption><strong>{esc(f.title)}.</strong> {esc(f.caption)}</figcaption></figure>")
+        parts.append(
+            f'<figure id="{esc(f.key)}"><img src="{svg_data_uri(f.svg)}" alt="{esc(f.title)}" '
+            f'style="width: min(100%, {f.width_in * 150:.0f}px)">'
+            f"<figcaption><strong>{esc(f.title)}.</strong> {esc(f.caption)}</figcaption></figure>"
+        )
     for s in skipped:
         parts.append(f'<p class="missing">{esc(s)}</p>')
     parts.append('<h2 id="tables">Tables</h2>')
     for k, t in enumerate(tables):
         # The first (per group) open; the long per-trial table folded.
-        parts.append(f'<details{" open" if k == 0 else ""}><summary>{esc(t.title)}</summary>'
-                     f'<div class="scroll">{t.to_html()}</div></details>')
+        parts.append(
+            f"<details{' open' if k == 0 else ''}><summary>{esc(t.title)}</summary>"
+            f'<div class="scroll">{t.to_html()}</div></details>'
+        )
     parts.append('<h2 id="provenance">Provenance</h2><dl class="prov">')
     parts += [f"<dt>{esc(k)}</dt><dd>{esc(v)}</dd>" for k, v in provenance]
     parts.append("</dl>")
-    parts.append("<details><summary>Data files (SHA-256)</summary><div class=\"scroll\"><table><thead><tr>"
-                 "<th>trial</th><th>SHA-256 of the trial file</th></tr></thead><tbody>")
+    parts.append(
+        '<details><summary>Data files (SHA-256)</summary><div class="scroll"><table><thead><tr>'
+        "<th>trial</th><th>SHA-256 of the trial file</th></tr></thead><tbody>"
+    )
     parts += [f"<tr><td>{esc(n)}</td><td>{esc(h)}</td></tr>" for n, h in hashes]
     parts.append("</tbody></table></div></details>")
     parts += ["</body>", "</html>"]

@@ -55,11 +55,16 @@ class AlgorithmResult:
     def __post_init__(self):
         missing = [k for k in _REQUIRED if k not in self.summary]
         if missing:
-            raise DataError(f"search summary lacks {', '.join(missing)}", where=str(self.summary.get("algorithm", "summary")),
-                            hint="re-run `broadbench search` so the store holds a complete summary")
+            raise DataError(
+                f"search summary lacks {', '.join(missing)}",
+                where=str(self.summary.get("algorithm", "summary")),
+                hint="re-run `broadbench search` so the store holds a complete summary",
+            )
         if not self.label:
             variant = self.summary["variant"]
-            label = self.summary["algorithm"] if variant in ("", "default") else f"{self.summary['algorithm']}@{variant}"
+            label = (
+                self.summary["algorithm"] if variant in ("", "default") else f"{self.summary['algorithm']}@{variant}"
+            )
             object.__setattr__(self, "label", label)
         if self.six_d is None:
             object.__setattr__(self, "six_d", _heading_meaningless(self.summary["algorithm"], self.summary["variant"]))
@@ -121,14 +126,19 @@ class AlgorithmResult:
 
     def groups(self) -> dict[str, tuple[int, Rmse, Rmse]]:
         """Group name → (present trials, TAGP-setting RMSE, per-trial-optimal RMSE)."""
-        return {name: (int(g.get("n_trials", 0)), self.rmse(g.get("tagp")), self.rmse(g.get("itop")))
-                for name, g in self.summary["groups"].items()}
+        return {
+            name: (int(g.get("n_trials", 0)), self.rmse(g.get("tagp")), self.rmse(g.get("itop")))
+            for name, g in self.summary["groups"].items()
+        }
 
     def trial(self, name: str) -> tuple[Rmse, float, dict[str, float]]:
         """One trial: RMSE at the TAGP setting, its own best total RMSE and that setting."""
         entry = self.summary["trials"].get(name) or {}
-        return self.rmse(entry.get("tagp")), _num(entry.get("best_total_rmse_deg")), \
-            dict(entry.get("best_params") or {})
+        return (
+            self.rmse(entry.get("tagp")),
+            _num(entry.get("best_total_rmse_deg")),
+            dict(entry.get("best_params") or {}),
+        )
 
     @property
     def cv_loto(self) -> float:

@@ -40,8 +40,11 @@ _FIXED = {
     "fusion": _TOL_MUTED[7],  # wine
 }
 # Yellow last: it is the weakest on white.
-_FREE = tuple(c for c in OKABE_ITO.values() if c not in _FIXED.values() and c != OKABE_ITO["yellow"]) + tuple(
-    c for c in _TOL_MUTED if c not in _FIXED.values()) + (OKABE_ITO["yellow"],)
+_FREE = (
+    tuple(c for c in OKABE_ITO.values() if c not in _FIXED.values() and c != OKABE_ITO["yellow"])
+    + tuple(c for c in _TOL_MUTED if c not in _FIXED.values())
+    + (OKABE_ITO["yellow"],)
+)
 
 LINESTYLE = {Metric.TOTAL: "-", Metric.HEADING: "--", Metric.INCLINATION: "-."}
 HATCH = {Metric.TOTAL: "", Metric.HEADING: "////", Metric.INCLINATION: ".."}

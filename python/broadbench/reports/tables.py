@@ -40,8 +40,12 @@ class Table:
     stem: str = field(default="table")
 
     def to_markdown(self) -> str:
-        out = [f"**{self.title}**", "", "| " + " | ".join(self.columns) + " |",
-               "|" + "|".join(":---" if i == 0 else "---:" for i in range(len(self.columns))) + "|"]
+        out = [
+            f"**{self.title}**",
+            "",
+            "| " + " | ".join(self.columns) + " |",
+            "|" + "|".join(":---" if i == 0 else "---:" for i in range(len(self.columns))) + "|",
+        ]
         out += ["| " + " | ".join(_text(c, self.digits).replace("|", "\\|") for c in row) + " |" for row in self.rows]
         if self.note:
             out += ["", f"*{self.note}*"]
@@ -68,8 +72,15 @@ class Table:
 
     def to_latex(self) -> str:
         spec = "l" + "r" * (len(self.columns) - 1)
-        lines = [r"\begin{table}", r"\centering", rf"\caption{{{_latex(self.title)}}}", rf"\begin{{tabular}}{{{spec}}}",
-                 r"\toprule", " & ".join(_latex(c) for c in self.columns) + r" \\", r"\midrule"]
+        lines = [
+            r"\begin{table}",
+            r"\centering",
+            rf"\caption{{{_latex(self.title)}}}",
+            rf"\begin{{tabular}}{{{spec}}}",
+            r"\toprule",
+            " & ".join(_latex(c) for c in self.columns) + r" \\",
+            r"\midrule",
+        ]
         lines += [" & ".join(_latex(_text(c, self.digits)) for c in row) + r" \\" for row in self.rows]
         lines.append(r"\bottomrule")
         lines.append(r"\end{tabular}")
@@ -80,10 +91,12 @@ class Table:
 
     def to_html(self) -> str:
         text = [all(isinstance(r[i], str) for r in self.rows) for i in range(len(self.columns))]
-        head = "".join(('<th class="text">' if t else "<th>") + f"{html.escape(c)}</th>"
-                       for c, t in zip(self.columns, text))
-        body = "".join("<tr>" + "".join(_td(c, self.digits, t) for c, t in zip(row, text)) + "</tr>"
-                       for row in self.rows)
+        head = "".join(
+            ('<th class="text">' if t else "<th>") + f"{html.escape(c)}</th>" for c, t in zip(self.columns, text)
+        )
+        body = "".join(
+            "<tr>" + "".join(_td(c, self.digits, t) for c, t in zip(row, text)) + "</tr>" for row in self.rows
+        )
         caption = f"<caption>{html.escape(self.title)}</caption>"
         foot = f'<p class="note">{html.escape(self.note)}</p>' if self.note else ""
         return f"<table>{caption}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>{foot}"
@@ -117,9 +130,25 @@ def _raw(value) -> str:
     return repr(value) if isinstance(value, float) else str(value)
 
 
-_LATEX = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_", "{": r"\{",
-          "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}", "°": r"$^\circ$", "—": "---",
-          "–": "--", "−": "$-$", "±": r"$\pm$", "≥": r"$\geq$", "µ": r"$\mu$"}
+_LATEX = {
+    "\\": r"\textbackslash{}",
+    "&": r"\&",
+    "%": r"\%",
+    "$": r"\$",
+    "#": r"\#",
+    "_": r"\_",
+    "{": r"\{",
+    "}": r"\}",
+    "~": r"\textasciitilde{}",
+    "^": r"\textasciicircum{}",
+    "°": r"$^\circ$",
+    "—": "---",
+    "–": "--",
+    "−": "$-$",
+    "±": r"$\pm$",
+    "≥": r"$\geq$",
+    "µ": r"$\mu$",
+}
 
 
 def _latex(text: str) -> str:
@@ -128,18 +157,46 @@ def _latex(text: str) -> str:
 
 # The three tables -------------------------------------------------------------------------------------------
 
+
 def leaderboard_table(results: list[AlgorithmResult]) -> Table:
     """One row per algorithm, best TAGP first."""
     ordered = sorted(results, key=lambda r: (np.nan_to_num(r.tagp.total, nan=np.inf), r.label))
-    rows = [[r.algorithm, r.variant, format_params(r.tagp_params), r.tagp.total, r.tagp.heading, r.tagp.inclination,
-             r.itop.total, r.cv_loto, r.cv_logo, Interval(*r.ci95)] for r in ordered]
+    rows = [
+        [
+            r.algorithm,
+            r.variant,
+            format_params(r.tagp_params),
+            r.tagp.total,
+            r.tagp.heading,
+            r.tagp.inclination,
+            r.itop.total,
+            r.cv_loto,
+            r.cv_logo,
+            Interval(*r.ci95),
+        ]
+        for r in ordered
+    ]
     n, total = common_trial_count(results)
-    return Table("Leaderboard: TAGP and ITOP (mean RMSE over trials)",
-                 ["algorithm", "variant", "TAGP setting", "TAGP total [°]", "TAGP heading [°]",
-                  "TAGP inclination [°]", "ITOP total [°]", "CV TAGP LOTO [°]", "CV TAGP LOGO [°]", "TAGP 95 % CI [°]"],
-                 rows, note=f"Mean over {trials_note(n, total)}. CV TAGP: the setting tuned on the other trials "
-                            "(LOTO: leave one trial out; LOGO: leave one group out) scored on the held-out ones. "
-                            "CI: percentile bootstrap over trials." + _six_d_note(results), stem="leaderboard")
+    return Table(
+        "Leaderboard: TAGP and ITOP (mean RMSE over trials)",
+        [
+            "algorithm",
+            "variant",
+            "TAGP setting",
+            "TAGP total [°]",
+            "TAGP heading [°]",
+            "TAGP inclination [°]",
+            "ITOP total [°]",
+            "CV TAGP LOTO [°]",
+            "CV TAGP LOGO [°]",
+            "TAGP 95 % CI [°]",
+        ],
+        rows,
+        note=f"Mean over {trials_note(n, total)}. CV TAGP: the setting tuned on the other trials "
+        "(LOTO: leave one trial out; LOGO: leave one group out) scored on the held-out ones. "
+        "CI: percentile bootstrap over trials." + _six_d_note(results),
+        stem="leaderboard",
+    )
 
 
 def group_table(results: list[AlgorithmResult]) -> Table:
@@ -153,11 +210,16 @@ def group_table(results: list[AlgorithmResult]) -> Table:
             _, tagp, itop = r.groups().get(g, (0, None, None))
             rows.append([g, n, r.label] + [tagp[m] for m in METRICS] + [itop[m] for m in METRICS])
     n, total = common_trial_count(results)
-    return Table("Per group: mean RMSE at the TAGP setting and with per-trial optimal settings",
-                 ["group", "trials", "algorithm"] + [f"TAGP {m.value} [°]" for m in METRICS]
-                 + [f"per-trial optimum {m.value} [°]" for m in METRICS], rows,
-                 note=f"Groups as in trials.json, each averaged over its present trials ({trials_note(n, total)}); "
-                      "— where no trial of the group is present." + _six_d_note(results), stem="groups")
+    return Table(
+        "Per group: mean RMSE at the TAGP setting and with per-trial optimal settings",
+        ["group", "trials", "algorithm"]
+        + [f"TAGP {m.value} [°]" for m in METRICS]
+        + [f"per-trial optimum {m.value} [°]" for m in METRICS],
+        rows,
+        note=f"Groups as in trials.json, each averaged over its present trials ({trials_note(n, total)}); "
+        "— where no trial of the group is present." + _six_d_note(results),
+        stem="groups",
+    )
 
 
 def trial_table(results: list[AlgorithmResult]) -> Table:
@@ -168,15 +230,21 @@ def trial_table(results: list[AlgorithmResult]) -> Table:
             tagp, best, setting = r.trial(t)
             rows.append([t, r.label] + [tagp[m] for m in METRICS] + [best, format_params(setting)])
     n, total = common_trial_count(results)
-    return Table("Per trial: RMSE at the TAGP setting and at the trial's own best setting",
-                 ["trial", "algorithm"] + [f"TAGP {m.value} [°]" for m in METRICS] + ["own best [°]", "own best setting"],
-                 rows, note=f"{trials_note(n, total)}. Own best: the trial's smallest total RMSE over the stored settings "
-                            "(6D: inclination)." + _six_d_note(results), stem="trials")
+    return Table(
+        "Per trial: RMSE at the TAGP setting and at the trial's own best setting",
+        ["trial", "algorithm"] + [f"TAGP {m.value} [°]" for m in METRICS] + ["own best [°]", "own best setting"],
+        rows,
+        note=f"{trials_note(n, total)}. Own best: the trial's smallest total RMSE over the stored settings "
+        "(6D: inclination)." + _six_d_note(results),
+        stem="trials",
+    )
 
 
 def _six_d_note(results: list[AlgorithmResult]) -> str:
     six = [r.label for r in results if r.six_d]
     if not six:
         return ""
-    return (f" {', '.join(six)}: 6D (no magnetometer), heading relative to an arbitrary start, so heading and total "
-            "errors are shown as — and its TAGP setting, CV and CI are tuned on the inclination error.")
+    return (
+        f" {', '.join(six)}: 6D (no magnetometer), heading relative to an arbitrary start, so heading and total "
+        "errors are shown as — and its TAGP setting, CV and CI are tuned on the inclination error."
+    )

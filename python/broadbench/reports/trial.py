@@ -25,8 +25,14 @@ class TrialPlot:
     rmse: Rmse
 
     def to_json(self) -> dict:
-        return {"path": str(self.path), "trial": self.trial, "algorithm": self.algorithm, "variant": self.variant,
-                "params": self.params, "rmse": self.rmse.as_dict()}
+        return {
+            "path": str(self.path),
+            "trial": self.trial,
+            "algorithm": self.algorithm,
+            "variant": self.variant,
+            "params": self.params,
+            "rmse": self.rmse.as_dict(),
+        }
 
 
 def tagp_setting(store, algorithm: str, variant: str | None = None) -> dict[str, float]:
@@ -38,8 +44,13 @@ def tagp_setting(store, algorithm: str, variant: str | None = None) -> dict[str,
     return result.tagp_params
 
 
-def plot_trial(trial, algorithm: str, variant: str | None = None, params: dict[str, float] | None = None,
-               out: str | Path | None = None) -> TrialPlot:
+def plot_trial(
+    trial,
+    algorithm: str,
+    variant: str | None = None,
+    params: dict[str, float] | None = None,
+    out: str | Path | None = None,
+) -> TrialPlot:
     """Runs ``algorithm`` on ``trial`` and writes the error plot to ``out`` (format from its suffix)."""
     from broadbench.algorithms import get
 
@@ -49,14 +60,25 @@ def plot_trial(trial, algorithm: str, variant: str | None = None, params: dict[s
     path = Path(out) if out else Path(f"{trial.name}_{safe_name(label)}.png")
     fmt = path.suffix.lower().lstrip(".")
     if fmt not in FORMATS:
-        raise SelectionError(f"unknown figure format '{path.suffix}'", where=str(path),
-                             hint="end the file name in " + ", ".join(f".{f}" for f in FORMATS))
+        raise SelectionError(
+            f"unknown figure format '{path.suffix}'",
+            where=str(path),
+            hint="end the file name in " + ", ".join(f".{f}" for f in FORMATS),
+        )
     q = algo.estimate(trial, variant, **values)
-    fig = figure_trial_errors(trial, error_angles(q, trial.opt_quat), label, values, Palette([label])[label],
-                              six_d=algo.heading_meaningless(variant))
+    fig = figure_trial_errors(
+        trial,
+        error_angles(q, trial.opt_quat),
+        label,
+        values,
+        Palette([label])[label],
+        six_d=algo.heading_meaningless(variant),
+    )
     try:
         with figure_style():
             fig.savefig(path)
     except OSError as e:
-        raise DataError(f"cannot write the figure ({e.strerror})", where=str(path), hint="give another -o FILE") from None
+        raise DataError(
+            f"cannot write the figure ({e.strerror})", where=str(path), hint="give another -o FILE"
+        ) from None
     return TrialPlot(path, trial.name, algorithm, variant, values, trial_rmse(q, trial.opt_quat, trial.movement))

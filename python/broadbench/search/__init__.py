@@ -10,5 +10,14 @@ from broadbench.search.grid import default_values, parse_grid_item, resolve_grid
 from broadbench.search.summary import SearchSummary, best_common, bootstrap_tagp, summarize
 from broadbench.search.engine import search, summary_from_store
 
-__all__ = ["SearchSummary", "best_common", "bootstrap_tagp", "default_values", "parse_grid_item", "resolve_grid",
-           "search", "summarize", "summary_from_store"]
+__all__ = [
+    "SearchSummary",
+    "best_common",
+    "bootstrap_tagp",
+    "default_values",
+    "parse_grid_item",
+    "resolve_grid",
+    "search",
+    "summarize",
+    "summary_from_store",
+]

@@ -39,8 +39,11 @@ class Comparison:
         return {
             "a": {"label": self.a.label, "params": self.a.params, "setting": self.a.how},
             "b": {"label": self.b.label, "params": self.b.params, "setting": self.b.how},
-            "metric": self.metric.value, "difference": "a - b (negative: a is better)",
-            "n_trials_total": self.n_trials_total, "overall": self.overall, "groups": self.groups,
+            "metric": self.metric.value,
+            "difference": "a - b (negative: a is better)",
+            "n_trials_total": self.n_trials_total,
+            "overall": self.overall,
+            "groups": self.groups,
             "trials": self.trials,
         }
 
@@ -50,10 +53,15 @@ def paired_stats(diff: np.ndarray) -> dict:
     from scipy.stats import wilcoxon
 
     diff = np.asarray(diff, dtype=float)
-    out = {"n_trials": int(diff.size), "a_wins": int((diff < 0).sum()), "b_wins": int((diff > 0).sum()),
-           "ties": int((diff == 0).sum()),
-           "mean_diff_deg": float(diff.mean()) if diff.size else None,
-           "median_diff_deg": float(np.median(diff)) if diff.size else None, "wilcoxon_p": None}
+    out = {
+        "n_trials": int(diff.size),
+        "a_wins": int((diff < 0).sum()),
+        "b_wins": int((diff > 0).sum()),
+        "ties": int((diff == 0).sum()),
+        "mean_diff_deg": float(diff.mean()) if diff.size else None,
+        "median_diff_deg": float(np.median(diff)) if diff.size else None,
+        "wilcoxon_p": None,
+    }
     if np.count_nonzero(diff) >= 1:
         out["wilcoxon_p"] = float(wilcoxon(diff, zero_method="wilcox", alternative="two-sided").pvalue)
     return out
@@ -67,9 +75,15 @@ def compare(a: Side, b: Side, groups: list[Group] | None = None, metric: Metric 
     names = a.grid.trial_names
     va, vb = a.grid.rmse_deg[0, :, m], b.grid.rmse_deg[0, :, m]
     both = a.grid.ok[0] & b.grid.ok[0]
-    trials = {n: {"a_deg": float(va[j]) if both[j] else None, "b_deg": float(vb[j]) if both[j] else None,
-                  "diff_deg": float(va[j] - vb[j]) if both[j] else None,
-                  "status": "ok" if both[j] else "failed"} for j, n in enumerate(names)}
+    trials = {
+        n: {
+            "a_deg": float(va[j]) if both[j] else None,
+            "b_deg": float(vb[j]) if both[j] else None,
+            "diff_deg": float(va[j] - vb[j]) if both[j] else None,
+            "status": "ok" if both[j] else "failed",
+        }
+        for j, n in enumerate(names)
+    }
     overall = {**paired_stats((va - vb)[both]), "n_failed": int((~both).sum())}
     trial_groups = a.grid.trial_groups
     group_names = [g.name for g in groups] if groups else sorted({g for gs in trial_groups.values() for g in gs})
@@ -84,8 +98,16 @@ def compare(a: Side, b: Side, groups: list[Group] | None = None, metric: Metric 
     return Comparison(a, b, metric, trials, overall, table, a.grid.n_trials_total)
 
 
-def side(trials: list, algorithm: str, variant: str | None = None, params: dict[str, float] | None = None, *,
-         store=None, grid_items: list[str] | None = None, **options) -> Side:
+def side(
+    trials: list,
+    algorithm: str,
+    variant: str | None = None,
+    params: dict[str, float] | None = None,
+    *,
+    store=None,
+    grid_items: list[str] | None = None,
+    **options,
+) -> Side:
     """One side of a comparison: ``params`` as given, else the TAGP setting of a (stored) grid search."""
     from broadbench.algorithms import get
     from broadbench.execution import run_grid
@@ -99,7 +121,13 @@ def side(trials: list, algorithm: str, variant: str | None = None, params: dict[
     if params is None:
         summary = search(trials, algorithm, variant, grid_items=grid_items, store=store, n_bootstrap=0, **options)
         params, how = summary.tagp["params"] or {}, "tagp"
-    run = run_grid(trials, algorithm, [params], variant, store=store,
-                   **{k: v for k, v in options.items() if k in ("jobs", "scheduler", "groups", "n_trials_total")})
+    run = run_grid(
+        trials,
+        algorithm,
+        [params],
+        variant,
+        store=store,
+        **{k: v for k, v in options.items() if k in ("jobs", "scheduler", "groups", "n_trials_total")},
+    )
     label = algorithm if len(algo.variants) == 1 else f"{algorithm}@{variant}"
     return Side(label, run.grid.settings[0], how, run.grid)

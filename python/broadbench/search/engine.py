@@ -53,15 +53,35 @@ class _Runner:
         # A plain grid search saw exactly its one run: that result is everything.
         if self.last is not None and [canonical_params(s) for s in self.last.settings] == list(self.seen):
             return self.last
-        return run_grid(self.trials, self.algorithm, list(self.seen.values()), self.variant, store=self.store,
-                        **{**self.options, "progress": False}).grid
+        return run_grid(
+            self.trials,
+            self.algorithm,
+            list(self.seen.values()),
+            self.variant,
+            store=self.store,
+            **{**self.options, "progress": False},
+        ).grid
 
 
-def search(trials: list, algorithm: str, variant: str | None = None, *, grid_items: list[str] | None = None,
-           store: ResultsStore | None = None, jobs: int = 1, scheduler: str | None = None, progress: bool = False,
-           groups: list[Group] = (), n_trials_total: int | None = None, optimize: bool = False, refine: bool = False,
-           budget: int | None = None, seed: int = 0, objective: Metric | str | None = None,
-           n_bootstrap: int = N_BOOTSTRAP) -> SearchSummary:
+def search(
+    trials: list,
+    algorithm: str,
+    variant: str | None = None,
+    *,
+    grid_items: list[str] | None = None,
+    store: ResultsStore | None = None,
+    jobs: int = 1,
+    scheduler: str | None = None,
+    progress: bool = False,
+    groups: list[Group] = (),
+    n_trials_total: int | None = None,
+    optimize: bool = False,
+    refine: bool = False,
+    budget: int | None = None,
+    seed: int = 0,
+    objective: Metric | str | None = None,
+    n_bootstrap: int = N_BOOTSTRAP,
+) -> SearchSummary:
     """TAGP, ITOP, objectives, groups, CV and CI of one algorithm variant on ``trials``.
 
     Default: the grid from ``grid_items`` (``--grid`` syntax) or the algorithm's default grid.
@@ -75,14 +95,21 @@ def search(trials: list, algorithm: str, variant: str | None = None, *, grid_ite
     variant, _ = algo.resolve(variant, {})
     objective = Metric(objective) if objective else _tune_on(algo, variant)
     if optimize and refine:
-        raise SelectionError("--optimize and --refine exclude each other",
-                             hint="--refine polishes a grid optimum; --optimize searches without a grid")
+        raise SelectionError(
+            "--optimize and --refine exclude each other",
+            hint="--refine polishes a grid optimum; --optimize searches without a grid",
+        )
     if (optimize or refine) and not algo.params:
         raise SelectionError(f"algorithm '{algorithm}' has no parameters to optimise", hint="run a plain search")
     if budget is not None and budget < 1:
         raise SelectionError(f"--budget {budget} must be at least 1")
-    options = {"jobs": jobs, "scheduler": scheduler, "progress": progress, "groups": list(groups),
-               "n_trials_total": n_trials_total}
+    options = {
+        "jobs": jobs,
+        "scheduler": scheduler,
+        "progress": progress,
+        "groups": list(groups),
+        "n_trials_total": n_trials_total,
+    }
     runner = _Runner(trials, algorithm, variant, store if store is not None else ResultsStore(":memory:"), options)
     # A 6D estimate starts from an arbitrary heading: its heading and total errors say nothing.
     info: dict = {"objective": objective.value, "heading_meaningful": not algo.heading_meaningless(variant)}
@@ -91,21 +118,29 @@ def search(trials: list, algorithm: str, variant: str | None = None, *, grid_ite
             # One pool for every step of the search, not one per optimiser step.
             options["pool"] = stack.enter_context(worker_pool(jobs, trials))
         if optimize:
-            info.update(mode="optimize", **_optimize(runner, algo, grid_items, budget or DEFAULT_BUDGET, seed,
-                                                     objective))
+            info.update(
+                mode="optimize", **_optimize(runner, algo, grid_items, budget or DEFAULT_BUDGET, seed, objective)
+            )
         else:
             grid = resolve_grid(algo, grid_items)
             info.update(mode="grid", grid={k: [min(v), max(v), len(v)] for k, v in grid.items()})
             runner.run(expand_grid(grid))
             if refine:
-                info.update(mode="grid+refine", **_refine(runner, algo, grid, budget or DEFAULT_REFINE_BUDGET,
-                                                          objective))
+                info.update(
+                    mode="grid+refine", **_refine(runner, algo, grid, budget or DEFAULT_REFINE_BUDGET, objective)
+                )
         grid_result = runner.everything()
     grid_result.n_trials_total = n_trials_total or grid_result.n_trials_total
     # Cells of the final grid that this run did not compute came from the store.
     info.update(computed=runner.computed, reused=grid_result.status.size - runner.computed)
-    return summarize(grid_result, list(groups) or None, n_bootstrap=n_bootstrap, seed=seed, search=info,
-                     tune_on=_tune_on(algo, variant))
+    return summarize(
+        grid_result,
+        list(groups) or None,
+        n_bootstrap=n_bootstrap,
+        seed=seed,
+        search=info,
+        tune_on=_tune_on(algo, variant),
+    )
 
 
 def _tune_on(algo: Algorithm | None, variant: str) -> Metric:
@@ -113,19 +148,33 @@ def _tune_on(algo: Algorithm | None, variant: str) -> Metric:
     return Metric.INCLINATION if algo is not None and algo.heading_meaningless(variant) else Metric.TOTAL
 
 
-def summary_from_store(store: ResultsStore, algorithm: str, variant: str | None = None, *, version: str | None = None,
-                       n_bootstrap: int = N_BOOTSTRAP, seed: int = 0) -> SearchSummary:
+def summary_from_store(
+    store: ResultsStore,
+    algorithm: str,
+    variant: str | None = None,
+    *,
+    version: str | None = None,
+    n_bootstrap: int = N_BOOTSTRAP,
+    seed: int = 0,
+) -> SearchSummary:
     """The search summary of everything stored for one algorithm variant (nothing is recomputed)."""
     grid = store.load(algorithm, variant, version=version)
     try:
         algo = get(algorithm)
     except SelectionError:  # a plugin not installed here: nothing says its heading is meaningless
         algo = None
-    return summarize(grid, store.groups() or None, n_bootstrap=n_bootstrap, seed=seed, search={"mode": "stored"},
-                     tune_on=_tune_on(algo, grid.variant))
+    return summarize(
+        grid,
+        store.groups() or None,
+        n_bootstrap=n_bootstrap,
+        seed=seed,
+        search={"mode": "stored"},
+        tune_on=_tune_on(algo, grid.variant),
+    )
 
 
 # -- continuous search ------------------------------------------------------------------------------
+
 
 class _BudgetSpent(Exception):
     pass
@@ -148,9 +197,16 @@ class _Box:
         return out
 
     def unit(self, setting: dict[str, float]) -> np.ndarray:
-        return np.array([(math.log(setting[n]) - math.log(lo)) / (math.log(hi) - math.log(lo)) if lg
-                         else (setting[n] - lo) / (hi - lo) if hi > lo else 0.0
-                         for n, lo, hi, lg in zip(self.names, self.lo, self.hi, self.log)])
+        return np.array(
+            [
+                (math.log(setting[n]) - math.log(lo)) / (math.log(hi) - math.log(lo))
+                if lg
+                else (setting[n] - lo) / (hi - lo)
+                if hi > lo
+                else 0.0
+                for n, lo, hi, lg in zip(self.names, self.lo, self.hi, self.log)
+            ]
+        )
 
 
 def _box(algo: Algorithm, bounds: dict[str, tuple[float, float]]) -> _Box:
@@ -182,14 +238,20 @@ def _powell(f, x0: np.ndarray, budget: int) -> None:
     from scipy.optimize import minimize
 
     try:
-        minimize(f, x0, method="Powell", bounds=[(0.0, 1.0)] * len(x0),
-                 options={"maxfev": budget, "xtol": 1e-4, "ftol": 1e-6})
+        minimize(
+            f,
+            x0,
+            method="Powell",
+            bounds=[(0.0, 1.0)] * len(x0),
+            options={"maxfev": budget, "xtol": 1e-4, "ftol": 1e-6},
+        )
     except _BudgetSpent:
         pass
 
 
-def _optimize(runner: _Runner, algo: Algorithm, grid_items: list[str] | None, budget: int, seed: int,
-              metric: Metric) -> dict:
+def _optimize(
+    runner: _Runner, algo: Algorithm, grid_items: list[str] | None, budget: int, seed: int, metric: Metric
+) -> dict:
     from scipy.stats import qmc
 
     if grid_items:
@@ -213,9 +275,14 @@ def _optimize(runner: _Runner, algo: Algorithm, grid_items: list[str] | None, bu
         f(u)
     best = min(trace, key=lambda sv: sv[1])[0]
     _powell(f, box.unit(best), budget - len(trace))
-    return {"method": "latin-hypercube + Powell (scipy)", "budget": budget, "seed": seed, "n_evaluated": len(trace),
-            "bounds": {n: [lo, hi] for n, lo, hi in zip(box.names, box.lo, box.hi)},
-            "log_scaled": [n for n, lg in zip(box.names, box.log) if lg]}
+    return {
+        "method": "latin-hypercube + Powell (scipy)",
+        "budget": budget,
+        "seed": seed,
+        "n_evaluated": len(trace),
+        "bounds": {n: [lo, hi] for n, lo, hi in zip(box.names, box.lo, box.hi)},
+        "log_scaled": [n for n, lg in zip(box.names, box.log) if lg],
+    }
 
 
 def _refine(runner: _Runner, algo: Algorithm, grid: dict[str, list[float]], budget: int, metric: Metric) -> dict:
@@ -237,8 +304,13 @@ def _refine(runner: _Runner, algo: Algorithm, grid: dict[str, list[float]], budg
     trace: list = []
     f = _objective(runner, _Fixed(box, fixed), metric, budget, trace)
     _powell(f, box.unit(start), budget)
-    return {"method": "Powell (scipy) inside the neighbouring grid cells", "budget": budget, "start": start,
-            "n_evaluated": len(trace), "bounds": {n: [lo, hi] for n, lo, hi in zip(box.names, box.lo, box.hi)}}
+    return {
+        "method": "Powell (scipy) inside the neighbouring grid cells",
+        "budget": budget,
+        "start": start,
+        "n_evaluated": len(trace),
+        "bounds": {n: [lo, hi] for n, lo, hi in zip(box.names, box.lo, box.hi)},
+    }
 
 
 @dataclass(frozen=True)

@@ -90,8 +90,10 @@ def resolve_grid(algorithm: Algorithm, items: list[str] | None = None) -> dict[s
         grid = {p.name: default_values(p) for p in algorithm.params}
     size = math.prod(len(v) for v in grid.values())
     if size > MAX_SETTINGS:
-        raise SelectionError(f"the grid has {size} settings, more than {MAX_SETTINGS}",
-                             hint="use coarser steps, or --optimize for continuous search")
+        raise SelectionError(
+            f"the grid has {size} settings, more than {MAX_SETTINGS}",
+            hint="use coarser steps, or --optimize for continuous search",
+        )
     return grid
 
 

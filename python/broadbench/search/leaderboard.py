@@ -19,9 +19,12 @@ def default_targets() -> list[str]:
     library is installed (an adapter of a missing library would only fail on every trial)."""
     import importlib.util
 
-    return [name for name in algorithm_names()
-            if _kind(a := get(name)) == "builtin"
-            or (_kind(a) == "adapter" and importlib.util.find_spec(a.source.split(".")[0]) is not None)]
+    return [
+        name
+        for name in algorithm_names()
+        if _kind(a := get(name)) == "builtin"
+        or (_kind(a) == "adapter" and importlib.util.find_spec(a.source.split(".")[0]) is not None)
+    ]
 
 
 def _kind(algo) -> str:
@@ -71,8 +74,15 @@ def uses_grid(algorithm) -> bool:
     return len(algorithm.params) <= 1 or all(p.paper_grid for p in algorithm.params)
 
 
-def leaderboard(trials: list, targets: list[str] | None = None, *, all_variants: bool = False,
-                budget: int = BUDGET, search_slow: bool = False, **search_options) -> Leaderboard:
+def leaderboard(
+    trials: list,
+    targets: list[str] | None = None,
+    *,
+    all_variants: bool = False,
+    budget: int = BUDGET,
+    search_slow: bool = False,
+    **search_options,
+) -> Leaderboard:
     """Searches each target (``ALGO`` or ``ALGO@VARIANT``; default: :func:`default_targets`) on ``trials``,
     over its default grid or with ``budget`` settings of continuous search (see :func:`uses_grid`).
     Algorithms marked slow (pure-Python filters, ~100× slower than the rest) are scored at their default
@@ -91,12 +101,14 @@ def leaderboard(trials: list, targets: list[str] | None = None, *, all_variants:
     for name, variant in pairs:
         algo = get(name)
         if algo.slow and algo.params and not search_slow:
-            summary = search(trials, name, variant, grid_items=[f"{p.name}={p.default!r}" for p in algo.params],
-                             **search_options)
+            summary = search(
+                trials, name, variant, grid_items=[f"{p.name}={p.default!r}" for p in algo.params], **search_options
+            )
             summary.search["mode"] = "defaults"
         else:
             optimize = not uses_grid(algo)
-            summary = search(trials, name, variant, optimize=optimize, budget=budget if optimize else None,
-                             **search_options)
+            summary = search(
+                trials, name, variant, optimize=optimize, budget=budget if optimize else None, **search_options
+            )
         summaries.append(summary)
     return Leaderboard(summaries)

@@ -60,12 +60,22 @@ class SearchSummary:
 
     def to_json(self) -> dict:
         return {
-            "algorithm": self.algorithm, "variant": self.variant, "version": self.version,
-            "n_trials": self.n_trials, "n_trials_total": self.n_trials_total, "n_settings": self.n_settings,
-            "tagp": self.tagp, "itop": self.itop, "objectives": self.objectives, "groups": self.groups,
-            "trials": self.trials, "cv": self.cv, "ci95_total_rmse_deg": self.ci95_total_rmse_deg,
+            "algorithm": self.algorithm,
+            "variant": self.variant,
+            "version": self.version,
+            "n_trials": self.n_trials,
+            "n_trials_total": self.n_trials_total,
+            "n_settings": self.n_settings,
+            "tagp": self.tagp,
+            "itop": self.itop,
+            "objectives": self.objectives,
+            "groups": self.groups,
+            "trials": self.trials,
+            "cv": self.cv,
+            "ci95_total_rmse_deg": self.ci95_total_rmse_deg,
             "ci95_metric": self.tagp.get("tuned_on", Metric.TOTAL.value),
-            "n_failed_cells": len(self.failures), "failures": self.failures[:MAX_LISTED_FAILURES],
+            "n_failed_cells": len(self.failures),
+            "failures": self.failures[:MAX_LISTED_FAILURES],
             "search": self.search,
         }
 
@@ -123,8 +133,9 @@ def _cross_validated(values: np.ndarray, ok: np.ndarray, folds: list[list[int]])
     return (float(np.mean(scores)) if scores else float("nan")), n_failed
 
 
-def bootstrap_tagp(values: np.ndarray, ok: np.ndarray, n: int = N_BOOTSTRAP, seed: int = 0,
-                   level: float = 0.95) -> tuple[float, float]:
+def bootstrap_tagp(
+    values: np.ndarray, ok: np.ndarray, n: int = N_BOOTSTRAP, seed: int = 0, level: float = 0.95
+) -> tuple[float, float]:
     """Percentile CI of TAGP when the trials are resampled with replacement (TAGP re-tuned each time)."""
     T = values.shape[1]
     if T == 0 or n <= 0:
@@ -145,8 +156,15 @@ def bootstrap_tagp(values: np.ndarray, ok: np.ndarray, n: int = N_BOOTSTRAP, see
     return float(lo), float(hi)
 
 
-def summarize(grid: GridResult, groups: list[Group] | None = None, *, n_bootstrap: int = N_BOOTSTRAP,
-              seed: int = 0, search: dict | None = None, tune_on: Metric | str = Metric.TOTAL) -> SearchSummary:
+def summarize(
+    grid: GridResult,
+    groups: list[Group] | None = None,
+    *,
+    n_bootstrap: int = N_BOOTSTRAP,
+    seed: int = 0,
+    search: dict | None = None,
+    tune_on: Metric | str = Metric.TOTAL,
+) -> SearchSummary:
     """Everything ``broadbench search`` reports, computed from one grid (nothing is re-evaluated).
 
     ``tune_on`` is the metric the common setting, each trial's ``best_params``, the CV and the CI are
@@ -164,10 +182,16 @@ def summarize(grid: GridResult, groups: list[Group] | None = None, *, n_bootstra
     common = {m: best_common(R[:, :, i], ok) for i, m in enumerate(METRICS)}
     s_tagp, _, fail_tagp = common[tune_on]
     at_tagp = R[s_tagp] if s_tagp is not None else np.full((T, 3), np.nan)
-    tagp = {**_three(_nanmean(at_tagp, axis=0)), "params": settings[s_tagp] if s_tagp is not None else None,
-            "n_failed": fail_tagp, "tuned_on": tune_on.value}
-    objectives = {m.value: {"params": settings[s] if s is not None else None, "value_deg": _f(v), "n_failed": nf}
-                  for m, (s, v, nf) in common.items()}
+    tagp = {
+        **_three(_nanmean(at_tagp, axis=0)),
+        "params": settings[s_tagp] if s_tagp is not None else None,
+        "n_failed": fail_tagp,
+        "tuned_on": tune_on.value,
+    }
+    objectives = {
+        m.value: {"params": settings[s] if s is not None else None, "value_deg": _f(v), "n_failed": nf}
+        for m, (s, v, nf) in common.items()
+    }
 
     masked = np.where(ok[:, :, None], R, np.nan)
     trial_min = np.full((T, 3), np.nan)
@@ -178,37 +202,64 @@ def summarize(grid: GridResult, groups: list[Group] | None = None, *, n_bootstra
 
     trials = {}
     for j, name in enumerate(names):
-        trials[name] = {"tagp": _three(at_tagp[j]),
-                        "best_params": settings[best_s[j]] if best_s[j] >= 0 else None,
-                        "best_total_rmse_deg": _f(trial_min[j, 0]),
-                        "status": "ok" if s_tagp is not None and ok[s_tagp, j] else "failed"}
+        trials[name] = {
+            "tagp": _three(at_tagp[j]),
+            "best_params": settings[best_s[j]] if best_s[j] >= 0 else None,
+            "best_total_rmse_deg": _f(trial_min[j, 0]),
+            "status": "ok" if s_tagp is not None and ok[s_tagp, j] else "failed",
+        }
 
     group_list = groups if groups else _groups_of(grid.trial_groups)
     group_table = {}
     for g in group_list:
         members = [j for j, n in enumerate(names) if g.name in grid.trial_groups.get(n, ())]
         if not members:
-            group_table[g.name] = {"n_trials": 0, "tagp": None, "itop": None, "n_failed": 0,
-                                   "note": "no present trial of this group is selected"}
+            group_table[g.name] = {
+                "n_trials": 0,
+                "tagp": None,
+                "itop": None,
+                "n_failed": 0,
+                "note": "no present trial of this group is selected",
+            }
             continue
-        group_table[g.name] = {"n_trials": len(members), "tagp": _three(_nanmean(at_tagp[members], axis=0)),
-                               "itop": _three(_nanmean(trial_min[members], axis=0)),
-                               "n_failed": int(sum(1 for j in members if s_tagp is None or not ok[s_tagp, j]))}
+        group_table[g.name] = {
+            "n_trials": len(members),
+            "tagp": _three(_nanmean(at_tagp[members], axis=0)),
+            "itop": _three(_nanmean(trial_min[members], axis=0)),
+            "n_failed": int(sum(1 for j in members if s_tagp is None or not ok[s_tagp, j])),
+        }
 
     index = {n: j for j, n in enumerate(names)}
     folds = _partition({n: grid.trial_groups.get(n, ()) for n in names}, group_list)
     loto, loto_failed = _cross_validated(primary, ok, [[j] for j in range(T)])
     logo, logo_failed = _cross_validated(primary, ok, [[index[n] for n in f] for f in folds.values()])
     tuned = tagp[tune_on.key]
-    cv = {"loto_total_rmse_deg": _f(loto), "logo_total_rmse_deg": _f(logo),
-          "loto_gap_deg": _f(loto - tuned) if tuned is not None else None,
-          "logo_gap_deg": _f(logo - tuned) if tuned is not None else None,
-          "loto_n_failed": loto_failed, "logo_n_failed": logo_failed, "logo_folds": sorted(folds),
-          "metric": tune_on.value}
+    cv = {
+        "loto_total_rmse_deg": _f(loto),
+        "logo_total_rmse_deg": _f(logo),
+        "loto_gap_deg": _f(loto - tuned) if tuned is not None else None,
+        "logo_gap_deg": _f(logo - tuned) if tuned is not None else None,
+        "loto_n_failed": loto_failed,
+        "logo_n_failed": logo_failed,
+        "logo_folds": sorted(folds),
+        "metric": tune_on.value,
+    }
     lo, hi = bootstrap_tagp(primary, ok, n_bootstrap, seed)
     return SearchSummary(
-        grid.algorithm, grid.variant, grid.version, T, grid.n_trials_total, S, tagp, itop, objectives, group_table,
-        trials, cv, [_f(lo), _f(hi)], failures=grid.failures(),
+        grid.algorithm,
+        grid.variant,
+        grid.version,
+        T,
+        grid.n_trials_total,
+        S,
+        tagp,
+        itop,
+        objectives,
+        group_table,
+        trials,
+        cv,
+        [_f(lo), _f(hi)],
+        failures=grid.failures(),
         search={"n_bootstrap": n_bootstrap, "seed": seed, **(search or {})},
     )
 

@@ -21,8 +21,21 @@ from broadbench.evaluation import MISSING, OK, GridResult
 DEFAULT_STORE = "broadbench-results.sqlite"
 SCHEMA_VERSION = "1"
 BUSY_TIMEOUT_S = 120.0
-COLUMNS = ("algorithm", "variant", "version", "params", "trial", "file_hash", "total_rmse_deg", "heading_rmse_deg",
-           "inclination_rmse_deg", "status", "reason", "runtime_s", "created_at")
+COLUMNS = (
+    "algorithm",
+    "variant",
+    "version",
+    "params",
+    "trial",
+    "file_hash",
+    "total_rmse_deg",
+    "heading_rmse_deg",
+    "inclination_rmse_deg",
+    "status",
+    "reason",
+    "runtime_s",
+    "created_at",
+)
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS results (
@@ -97,8 +110,11 @@ class ResultsStore:
     def _conn(self) -> sqlite3.Connection:
         if self._db is None or self._pid != os.getpid():  # a forked child must not share the parent's handle
             if not self.path.parent.exists():
-                raise DataError("folder of the results store does not exist", where=str(self.path),
-                                hint="create it or give another --store PATH")
+                raise DataError(
+                    "folder of the results store does not exist",
+                    where=str(self.path),
+                    hint="create it or give another --store PATH",
+                )
             try:
                 db = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT_S, isolation_level=None)
                 db.execute(f"PRAGMA busy_timeout = {int(BUSY_TIMEOUT_S * 1000)}")
@@ -112,11 +128,17 @@ class ResultsStore:
                     db.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)", (SCHEMA_VERSION,))
                 version = db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0]
             except sqlite3.DatabaseError as e:
-                raise DataError(f"not a broadbench results store ({e})", where=str(self.path),
-                                hint="give another --store PATH or delete the file") from None
+                raise DataError(
+                    f"not a broadbench results store ({e})",
+                    where=str(self.path),
+                    hint="give another --store PATH or delete the file",
+                ) from None
             if version != SCHEMA_VERSION:
-                raise DataError(f"results store has schema version {version}, this broadbench writes {SCHEMA_VERSION}",
-                                where=str(self.path), hint="use a new --store PATH")
+                raise DataError(
+                    f"results store has schema version {version}, this broadbench writes {SCHEMA_VERSION}",
+                    where=str(self.path),
+                    hint="use a new --store PATH",
+                )
             self._db, self._pid = db, os.getpid()
         return self._db
 
@@ -129,48 +151,81 @@ class ResultsStore:
     def put(self, cells: Iterable[Cell]) -> int:
         """Writes cells in one transaction (all or nothing); returns how many."""
         now = time.time()
-        rows = [(c.algorithm, c.variant, c.version, canonical_params(c.params), c.trial, c.file_hash,
-                 *map(_num, c.rmse_deg), c.status, c.reason, _num(c.runtime_s), now) for c in cells]
+        rows = [
+            (
+                c.algorithm,
+                c.variant,
+                c.version,
+                canonical_params(c.params),
+                c.trial,
+                c.file_hash,
+                *map(_num, c.rmse_deg),
+                c.status,
+                c.reason,
+                _num(c.runtime_s),
+                now,
+            )
+            for c in cells
+        ]
         if rows:
             db = self._conn()
             with _transaction(db):
                 db.executemany(f"INSERT OR REPLACE INTO results VALUES ({','.join('?' * len(COLUMNS))})", rows)
         return len(rows)
 
-    def put_block(self, algorithm: str, variant: str, version: str, settings: Sequence[dict[str, float]],
-                  trials: Sequence[tuple[str, str]], rmse_deg, status: Sequence[str], reason: Sequence[str],
-                  runtime_s) -> int:
+    def put_block(
+        self,
+        algorithm: str,
+        variant: str,
+        version: str,
+        settings: Sequence[dict[str, float]],
+        trials: Sequence[tuple[str, str]],
+        rmse_deg,
+        status: Sequence[str],
+        reason: Sequence[str],
+        runtime_s,
+    ) -> int:
         """Writes settings x (trial name, file hash) cells, row-major, in one transaction: what
         :meth:`put` does for a whole chunk, without building a :class:`Cell` per cell."""
         n = len(settings) * len(trials)
-        values = np.column_stack([np.asarray(rmse_deg, dtype=float).reshape(n, 3),
-                                  np.asarray(runtime_s, dtype=float).reshape(n)]).astype(object)
+        values = np.column_stack(
+            [np.asarray(rmse_deg, dtype=float).reshape(n, 3), np.asarray(runtime_s, dtype=float).reshape(n)]
+        ).astype(object)
         values[~np.isfinite(values.astype(float))] = None
         keys = [canonical_params(s) for s in settings]
         now = time.time()
         pairs = ((k, t) for k in keys for t in trials)
-        rows = [(algorithm, variant, version, k, t[0], t[1], v[0], v[1], v[2], st, rs, v[3], now)
-                for (k, t), v, st, rs in zip(pairs, values.tolist(), status, reason)]
+        rows = [
+            (algorithm, variant, version, k, t[0], t[1], v[0], v[1], v[2], st, rs, v[3], now)
+            for (k, t), v, st, rs in zip(pairs, values.tolist(), status, reason)
+        ]
         if rows:
             db = self._conn()
             with _transaction(db):
                 db.executemany(f"INSERT OR REPLACE INTO results VALUES ({','.join('?' * len(COLUMNS))})", rows)
         return len(rows)
 
-    def record_dataset(self, trials: Sequence, groups: Sequence[Group] = (), n_trials_total: int = N_TRIALS_TOTAL) -> None:
+    def record_dataset(
+        self, trials: Sequence, groups: Sequence[Group] = (), n_trials_total: int = N_TRIALS_TOTAL
+    ) -> None:
         """Remembers trial groups, the dataset's group list and size, so loading needs no dataset."""
         db = self._conn()
         with _transaction(db):
-            db.executemany("INSERT OR REPLACE INTO trials VALUES (?, ?, ?, ?)",
-                           [(t.name, t.file_hash, json.dumps(list(t.groups)), str(t.path or "")) for t in trials])
+            db.executemany(
+                "INSERT OR REPLACE INTO trials VALUES (?, ?, ?, ?)",
+                [(t.name, t.file_hash, json.dumps(list(t.groups)), str(t.path or "")) for t in trials],
+            )
             if groups:
-                db.executemany("INSERT OR REPLACE INTO groups VALUES (?, ?, ?, ?)",
-                               [(g.name, g.level, g.category, i) for i, g in enumerate(groups)])
+                db.executemany(
+                    "INSERT OR REPLACE INTO groups VALUES (?, ?, ?, ?)",
+                    [(g.name, g.level, g.category, i) for i, g in enumerate(groups)],
+                )
             db.execute("INSERT OR REPLACE INTO meta VALUES ('n_trials_total', ?)", (str(n_trials_total),))
 
     # -- reading ----------------------------------------------------------------------------------
-    def lookup(self, algorithm: str, variant: str, version: str, settings: list[dict[str, float]],
-               trials: Sequence) -> GridResult:
+    def lookup(
+        self, algorithm: str, variant: str, version: str, settings: list[dict[str, float]], trials: Sequence
+    ) -> GridResult:
         """The stored cells of exactly these settings x trials (keyed by each trial's file hash);
         absent cells have status ``missing``."""
         index = {canonical_params(s): i for i, s in enumerate(settings)}
@@ -182,8 +237,11 @@ class ResultsStore:
         names = sorted({t.name for t in trials})
         # A few settings (an optimiser step) are fetched by key; a whole grid in one scan.
         keys = sorted(index) if len(index) <= 200 else None
-        hits = [(i, j, row) for row in self._select(algorithm, variant, version, names, keys)
-                if (i := index.get(row[0])) is not None and (j := columns.get((row[1], row[2]))) is not None]
+        hits = [
+            (i, j, row)
+            for row in self._select(algorithm, variant, version, names, keys)
+            if (i := index.get(row[0])) is not None and (j := columns.get((row[1], row[2]))) is not None
+        ]
         if hits:
             # Whole columns at once (a grid has ~10⁵ rows); None (NULL) becomes NaN.
             ii, jj = np.array([h[0] for h in hits]), np.array([h[1] for h in hits])
@@ -193,9 +251,19 @@ class ResultsStore:
             reasons.update(((i, j), row[8]) for i, j, row in hits if row[7] != OK)
         for i, j in zip(*np.nonzero(status == MISSING)):
             reasons[(int(i), int(j))] = "not evaluated yet"
-        return GridResult(algorithm, variant, [dict(s) for s in settings], [t.name for t in trials], rmse, status,
-                          reasons, runtime, version=version, trial_groups={t.name: tuple(t.groups) for t in trials},
-                          n_trials_total=self.n_trials_total())
+        return GridResult(
+            algorithm,
+            variant,
+            [dict(s) for s in settings],
+            [t.name for t in trials],
+            rmse,
+            status,
+            reasons,
+            runtime,
+            version=version,
+            trial_groups={t.name: tuple(t.groups) for t in trials},
+            n_trials_total=self.n_trials_total(),
+        )
 
     def load(self, algorithm: str, variant: str | None = None, *, version: str | None = None) -> GridResult:
         """Everything stored for one algorithm variant: all its settings x all its trials.
@@ -207,12 +275,16 @@ class ResultsStore:
         db = self._conn()
         newest = db.execute(
             "SELECT trial, file_hash FROM results WHERE algorithm=? AND variant=? AND version=? "
-            "GROUP BY trial, file_hash ORDER BY MAX(created_at)", (algorithm, variant, version)).fetchall()
+            "GROUP BY trial, file_hash ORDER BY MAX(created_at)",
+            (algorithm, variant, version),
+        ).fetchall()
         hashes = dict(newest)  # later (newer) rows overwrite older hashes of the same trial
         known = {(n, h): json.loads(g) for n, h, g in db.execute("SELECT name, file_hash, groups FROM trials")}
         trials = [_StoredTrial(n, h, tuple(known.get((n, h), ()))) for n, h in sorted(hashes.items())]
-        rows = db.execute("SELECT DISTINCT params FROM results WHERE algorithm=? AND variant=? AND version=?",
-                          (algorithm, variant, version)).fetchall()
+        rows = db.execute(
+            "SELECT DISTINCT params FROM results WHERE algorithm=? AND variant=? AND version=?",
+            (algorithm, variant, version),
+        ).fetchall()
         settings = sorted((_ordered(algorithm, json.loads(p)) for (p,) in rows), key=lambda s: tuple(s.values()))
         return self.lookup(algorithm, variant, version, settings, trials)
 
@@ -225,10 +297,14 @@ class ResultsStore:
         return int(row[0]) if row else N_TRIALS_TOTAL
 
     def entries(self) -> list[StoreEntry]:
-        rows = self._conn().execute(
-            "SELECT algorithm, variant, version, COUNT(DISTINCT params), COUNT(DISTINCT trial), COUNT(*), "
-            "SUM(status != 'ok') FROM results GROUP BY algorithm, variant, version ORDER BY algorithm, variant, version"
-        ).fetchall()
+        rows = (
+            self._conn()
+            .execute(
+                "SELECT algorithm, variant, version, COUNT(DISTINCT params), COUNT(DISTINCT trial), COUNT(*), "
+                "SUM(status != 'ok') FROM results GROUP BY algorithm, variant, version ORDER BY algorithm, variant, version"
+            )
+            .fetchall()
+        )
         return [StoreEntry(*r[:6], int(r[6] or 0)) for r in rows]
 
     def rows(self, algorithm: str | None = None, variant: str | None = None) -> list[dict]:
@@ -264,9 +340,11 @@ class ResultsStore:
     # -- helpers ----------------------------------------------------------------------------------
     def _select(self, algorithm: str, variant: str, version: str, trial_names: list[str], params: list[str] | None):
         # Only the columns lookup uses, runtime next to the RMSE: fewer objects per row of a big grid.
-        sql = ("SELECT params, trial, file_hash, total_rmse_deg, heading_rmse_deg, inclination_rmse_deg, runtime_s, "
-               "status, reason FROM results WHERE algorithm=? AND variant=? AND version=? "
-               f"AND trial IN ({','.join('?' * len(trial_names))})")
+        sql = (
+            "SELECT params, trial, file_hash, total_rmse_deg, heading_rmse_deg, inclination_rmse_deg, runtime_s, "
+            "status, reason FROM results WHERE algorithm=? AND variant=? AND version=? "
+            f"AND trial IN ({','.join('?' * len(trial_names))})"
+        )
         args = [algorithm, variant, version, *trial_names]
         if params is not None:
             sql += f" AND params IN ({','.join('?' * len(params))})"
@@ -275,12 +353,17 @@ class ResultsStore:
 
     def _resolve(self, algorithm: str, variant: str | None, version: str | None) -> tuple[str, str]:
         db = self._conn()
-        stored = db.execute("SELECT variant, version, MAX(created_at) FROM results WHERE algorithm=? "
-                            "GROUP BY variant, version ORDER BY MAX(created_at)", (algorithm,)).fetchall()
+        stored = db.execute(
+            "SELECT variant, version, MAX(created_at) FROM results WHERE algorithm=? "
+            "GROUP BY variant, version ORDER BY MAX(created_at)",
+            (algorithm,),
+        ).fetchall()
         if not stored:
             known = sorted({e.algorithm for e in self.entries()})
-            raise SelectionError(f"no stored results for algorithm '{algorithm}' in {self.path}",
-                                 hint=("stored: " + ", ".join(known)) if known else "run `broadbench search` first")
+            raise SelectionError(
+                f"no stored results for algorithm '{algorithm}' in {self.path}",
+                hint=("stored: " + ", ".join(known)) if known else "run `broadbench search` first",
+            )
         registered = _registered(algorithm)
         variants = sorted({v for v, _, _ in stored})
         if variant is None:
@@ -289,22 +372,29 @@ class ResultsStore:
             elif len(variants) == 1:
                 variant = variants[0]
             else:
-                raise SelectionError(f"algorithm '{algorithm}' has results for several variants",
-                                     hint="choose one with --variant: " + ", ".join(variants))
+                raise SelectionError(
+                    f"algorithm '{algorithm}' has results for several variants",
+                    hint="choose one with --variant: " + ", ".join(variants),
+                )
         versions = [ver for v, ver, _ in stored if v == variant]
         if not versions:
-            raise SelectionError(f"no stored results for {algorithm} variant '{variant}'",
-                                 hint="stored variants: " + ", ".join(variants))
+            raise SelectionError(
+                f"no stored results for {algorithm} variant '{variant}'", hint="stored variants: " + ", ".join(variants)
+            )
         if version is None:
             if registered is not None and registered.version not in versions:
                 # Only older versions are stored: never pass their numbers off as the current algorithm's.
-                raise SelectionError(f"no stored results for {algorithm}:{variant} version '{registered.version}' "
-                                     f"(the installed one)", hint="run `broadbench search` again, or choose a stored "
-                                     "version with --version: " + ", ".join(versions))
+                raise SelectionError(
+                    f"no stored results for {algorithm}:{variant} version '{registered.version}' (the installed one)",
+                    hint="run `broadbench search` again, or choose a stored "
+                    "version with --version: " + ", ".join(versions),
+                )
             version = registered.version if registered is not None else versions[-1]
         elif version not in versions:
-            raise SelectionError(f"no stored results for {algorithm}:{variant} version '{version}'",
-                                 hint="stored versions: " + ", ".join(versions))
+            raise SelectionError(
+                f"no stored results for {algorithm}:{variant} version '{version}'",
+                hint="stored versions: " + ", ".join(versions),
+            )
         return variant, version
 
 

@@ -49,15 +49,29 @@ pub struct GuoParams {
 
 impl Default for GuoParams {
     fn default() -> Self {
-        GuoParams { sigma_gyr: 0.002, sigma_acc: 0.0037, sigma_mag: 0.01, p0: 1e-2 }
+        GuoParams {
+            sigma_gyr: 0.002,
+            sigma_acc: 0.0037,
+            sigma_mag: 0.01,
+            p0: 1e-2,
+        }
     }
 }
 
 impl GuoParams {
     pub fn check(&self) -> Result<(), CoreError> {
-        for (name, value) in [("sigma_gyr", self.sigma_gyr), ("sigma_acc", self.sigma_acc), ("sigma_mag", self.sigma_mag), ("p0", self.p0)] {
+        for (name, value) in [
+            ("sigma_gyr", self.sigma_gyr),
+            ("sigma_acc", self.sigma_acc),
+            ("sigma_mag", self.sigma_mag),
+            ("p0", self.p0),
+        ] {
             if !(value.is_finite() && value > 0.0) {
-                return Err(CoreError::BadParameter { name: name.into(), value, reason: "must be finite and > 0" });
+                return Err(CoreError::BadParameter {
+                    name: name.into(),
+                    value,
+                    reason: "must be finite and > 0",
+                });
             }
         }
         Ok(())
@@ -178,7 +192,11 @@ impl Filter for Guo {
         check_rate(rate)?;
         params.check()?;
         let p = identity::<4>().map(|row| row.map(|v| v * params.p0));
-        Ok(Guo { params: *params, dt: 1.0 / rate, state: GuoState { q: normalized(q0), p } })
+        Ok(Guo {
+            params: *params,
+            dt: 1.0 / rate,
+            state: GuoState { q: normalized(q0), p },
+        })
     }
 
     fn update(&mut self, gyr: &[f64; 3], acc: &[f64; 3], mag: &[f64; 3]) {
@@ -199,10 +217,17 @@ mod tests {
     use crate::quat::{conj, from_rotvec, mul, rotate};
 
     fn unit_quats() -> Vec<Quat> {
-        (0..50).map(|i| {
-            let t = i as f64;
-            normalized(&[(0.3 * t).sin() + 0.2, (1.1 * t).cos(), (0.7 * t + 1.0).sin(), (2.3 * t).cos() - 0.1])
-        }).collect()
+        (0..50)
+            .map(|i| {
+                let t = i as f64;
+                normalized(&[
+                    (0.3 * t).sin() + 0.2,
+                    (1.1 * t).cos(),
+                    (0.7 * t + 1.0).sin(),
+                    (2.3 * t).cos() - 0.1,
+                ])
+            })
+            .collect()
     }
 
     #[test]
@@ -236,26 +261,42 @@ mod tests {
             let mag = rotate(&conj(&q_true), &field);
             let (qy, j) = measurement(&acc, &mag, &q_true).unwrap();
             assert!(error_angles(&qy, &q_true)[0] < 1e-9);
-            assert!(qy.iter().zip(&q_true).map(|(a, b)| a * b).sum::<f64>() > 0.0, "sign follows the prior");
+            assert!(
+                qy.iter().zip(&q_true).map(|(a, b)| a * b).sum::<f64>() > 0.0,
+                "sign follows the prior"
+            );
             let (a, m) = (super::super::unit(&acc).unwrap(), super::super::unit(&mag).unwrap());
             let h = 1e-6;
             for c in 0..6 {
                 let shift = |s: f64| {
                     let (mut a2, mut m2) = (a, m);
-                    if c < 3 { a2[c] += s } else { m2[c - 3] += s }
+                    if c < 3 {
+                        a2[c] += s
+                    } else {
+                        m2[c - 3] += s
+                    }
                     measurement(&a2, &m2, &qy).unwrap().0
                 };
                 let (qp, qm) = (shift(h), shift(-h));
                 for i in 0..4 {
                     let fd = (qp[i] - qm[i]) / (2.0 * h);
-                    assert!((fd - j[i][c]).abs() < 1e-6, "J[{i}][{c}] = {} vs finite difference {fd}", j[i][c]);
+                    assert!(
+                        (fd - j[i][c]).abs() < 1e-6,
+                        "J[{i}][{c}] = {} vs finite difference {fd}",
+                        j[i][c]
+                    );
                 }
             }
         }
     }
 
     /// A sensor turning at a constant rate with exact accelerometer/magnetometer readings.
-    fn rotating_trial(n: usize, rate: f64, q_start: Quat, w: [f64; 3]) -> (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<Quat>) {
+    fn rotating_trial(
+        n: usize,
+        rate: f64,
+        q_start: Quat,
+        w: [f64; 3],
+    ) -> (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<Quat>) {
         let mut q = q_start;
         let (mut gyr, mut acc, mut mag, mut truth) = (vec![], vec![], vec![], vec![]);
         for _ in 0..n {
@@ -272,10 +313,18 @@ mod tests {
     fn stays_unit_and_converges_from_a_wrong_start() {
         let rate = 100.0;
         let (gyr, acc, mag, truth) = rotating_trial(3000, rate, from_rotvec(&[0.2, -0.1, 1.0]), [0.0, 0.0, 0.3]);
-        let imu = Imu { gyr: &gyr, acc: &acc, mag: &mag };
+        let imu = Imu {
+            gyr: &gyr,
+            acc: &acc,
+            mag: &mag,
+        };
         let wrong = from_rotvec(&[0.0, 0.6, 1.8]); // ~50° off
-        // A confident wrong start (tiny P₀): only the process noise lets the measurements back in.
-        let params = GuoParams { sigma_gyr: 0.05, p0: 1e-10, ..GuoParams::default() };
+                                                   // A confident wrong start (tiny P₀): only the process noise lets the measurements back in.
+        let params = GuoParams {
+            sigma_gyr: 0.05,
+            p0: 1e-10,
+            ..GuoParams::default()
+        };
         let out = run::<Guo>(&params, &imu, rate, Some(&wrong)).unwrap();
         for q in &out {
             assert!((q.iter().map(|v| v * v).sum::<f64>() - 1.0).abs() < 1e-12);
@@ -305,9 +354,16 @@ mod tests {
             acc.push([a[0] + noise(0.1), a[1] + noise(0.1), a[2] + noise(0.1)]);
             mag.push([m[0] + noise(0.5), m[1] + noise(0.5), m[2] + noise(0.5)]);
         }
-        let imu = Imu { gyr: &gyr, acc: &acc, mag: &mag };
+        let imu = Imu {
+            gyr: &gyr,
+            acc: &acc,
+            mag: &mag,
+        };
         let out = run::<Guo>(&GuoParams::default(), &imu, rate, None).unwrap();
-        let worst = out[n / 2..].iter().map(|q| error_angles(q, &q_true)[0]).fold(0.0, f64::max);
+        let worst = out[n / 2..]
+            .iter()
+            .map(|q| error_angles(q, &q_true)[0])
+            .fold(0.0, f64::max);
         assert!(worst < 0.5f64.to_radians(), "static error {}°", worst.to_degrees());
     }
 
@@ -333,7 +389,13 @@ mod tests {
 
     #[test]
     fn rejects_bad_parameters() {
-        let bad = GuoParams { sigma_acc: 0.0, ..GuoParams::default() };
-        assert!(matches!(Guo::new(&bad, 100.0, &[1.0, 0.0, 0.0, 0.0]), Err(CoreError::BadParameter { .. })));
+        let bad = GuoParams {
+            sigma_acc: 0.0,
+            ..GuoParams::default()
+        };
+        assert!(matches!(
+            Guo::new(&bad, 100.0, &[1.0, 0.0, 0.0, 0.0]),
+            Err(CoreError::BadParameter { .. })
+        ));
     }
 }

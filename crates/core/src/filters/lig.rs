@@ -49,7 +49,15 @@ pub struct LigParams {
 
 impl Default for LigParams {
     fn default() -> Self {
-        LigParams { c_a: 0.8, c_b: 0.17, sigma_gyr: 0.0072, sigma_acc: 0.2, sigma_mag: 0.01, sigma_lin: 0.09, sigma_dist: 2.1 }
+        LigParams {
+            c_a: 0.8,
+            c_b: 0.17,
+            sigma_gyr: 0.0072,
+            sigma_acc: 0.2,
+            sigma_mag: 0.01,
+            sigma_lin: 0.09,
+            sigma_dist: 2.1,
+        }
     }
 }
 
@@ -57,13 +65,26 @@ impl LigParams {
     pub fn check(&self) -> Result<(), CoreError> {
         for (name, value) in [("c_a", self.c_a), ("c_b", self.c_b)] {
             if !(value.is_finite() && (0.0..1.0).contains(&value)) {
-                return Err(CoreError::BadParameter { name: name.into(), value, reason: "must be in [0, 1)" });
+                return Err(CoreError::BadParameter {
+                    name: name.into(),
+                    value,
+                    reason: "must be in [0, 1)",
+                });
             }
         }
-        for (name, value) in [("sigma_gyr", self.sigma_gyr), ("sigma_acc", self.sigma_acc), ("sigma_mag", self.sigma_mag),
-                              ("sigma_lin", self.sigma_lin), ("sigma_dist", self.sigma_dist)] {
+        for (name, value) in [
+            ("sigma_gyr", self.sigma_gyr),
+            ("sigma_acc", self.sigma_acc),
+            ("sigma_mag", self.sigma_mag),
+            ("sigma_lin", self.sigma_lin),
+            ("sigma_dist", self.sigma_dist),
+        ] {
             if !(value.is_finite() && value > 0.0) {
-                return Err(CoreError::BadParameter { name: name.into(), value, reason: "must be finite and > 0" });
+                return Err(CoreError::BadParameter {
+                    name: name.into(),
+                    value,
+                    reason: "must be finite and > 0",
+                });
             }
         }
         Ok(())
@@ -85,7 +106,10 @@ impl VectorKf {
             p[i][i] = sigma * sigma;
             p[i + 3][i + 3] = sigma_ar * sigma_ar / (1.0 - c * c);
         }
-        VectorKf { x: [y[0], y[1], y[2], 0.0, 0.0, 0.0], p }
+        VectorKf {
+            x: [y[0], y[1], y[2], 0.0, 0.0, 0.0],
+            p,
+        }
     }
 
     /// Propagation with the sensor rotation `phi = exp(−[ω×]Δt)`.
@@ -161,7 +185,11 @@ pub struct Lig {
 /// `exp(−[ω×]Δt)` (Rodrigues), the rotation of earth-fixed vectors seen from the sensor.
 pub fn sensor_rotation(gyr: &[f64; 3], dt: f64) -> Mat<3, 3> {
     let angle = (gyr[0] * gyr[0] + gyr[1] * gyr[1] + gyr[2] * gyr[2]).sqrt() * dt;
-    let k = if angle > 0.0 { gyr.map(|v| v * dt / angle) } else { [0.0; 3] };
+    let k = if angle > 0.0 {
+        gyr.map(|v| v * dt / angle)
+    } else {
+        [0.0; 3]
+    };
     let kx: Mat<3, 3> = [[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]];
     let kx2 = matmul(&kx, &kx);
     let (s, c) = (angle.sin(), 1.0 - angle.cos());
@@ -174,7 +202,15 @@ impl Filter for Lig {
     fn new(params: &LigParams, rate: f64, q0: &Quat) -> Result<Self, CoreError> {
         check_rate(rate)?;
         params.check()?;
-        Ok(Lig { params: *params, dt: 1.0 / rate, state: LigState { acc: None, mag: None, q: normalized(q0) } })
+        Ok(Lig {
+            params: *params,
+            dt: 1.0 / rate,
+            state: LigState {
+                acc: None,
+                mag: None,
+                q: normalized(q0),
+            },
+        })
     }
 
     fn update(&mut self, gyr: &[f64; 3], acc: &[f64; 3], mag: &[f64; 3]) {
@@ -228,7 +264,11 @@ mod tests {
         assert!(got.iter().zip(&expected).all(|(a, b)| (a - b).abs() < 1e-14));
     }
 
-    fn turning(n: usize, rate: f64, lin: impl Fn(usize) -> [f64; 3]) -> (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<Quat>) {
+    fn turning(
+        n: usize,
+        rate: f64,
+        lin: impl Fn(usize) -> [f64; 3],
+    ) -> (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<Quat>) {
         let w = [0.3, -0.2, 0.6];
         let mut q = from_rotvec(&[0.3, 0.1, -1.0]);
         let (mut gyr, mut acc, mut mag, mut truth) = (vec![], vec![], vec![], vec![]);
@@ -246,7 +286,17 @@ mod tests {
     #[test]
     fn exact_sensors_give_the_exact_orientation_and_unit_norm() {
         let (gyr, acc, mag, truth) = turning(2000, 100.0, |_| [0.0; 3]);
-        let out = run::<Lig>(&LigParams::default(), &Imu { gyr: &gyr, acc: &acc, mag: &mag }, 100.0, None).unwrap();
+        let out = run::<Lig>(
+            &LigParams::default(),
+            &Imu {
+                gyr: &gyr,
+                acc: &acc,
+                mag: &mag,
+            },
+            100.0,
+            None,
+        )
+        .unwrap();
         for (q, t) in out.iter().zip(&truth) {
             assert!((q.iter().map(|v| v * v).sum::<f64>() - 1.0).abs() < 1e-12);
             assert!(error_angles(q, t)[0] < 1e-6);
@@ -257,12 +307,34 @@ mod tests {
     fn the_inclinometer_rejects_a_short_acceleration_burst() {
         // 0.5 s of 3 m/s² sideways acceleration: TRIAD on the raw accelerometer tilts by ~17°,
         // the dynamic inclinometer far less.
-        let burst = |k: usize| if (1000..1050).contains(&k) { [3.0, 0.0, 0.0] } else { [0.0; 3] };
+        let burst = |k: usize| {
+            if (1000..1050).contains(&k) {
+                [3.0, 0.0, 0.0]
+            } else {
+                [0.0; 3]
+            }
+        };
         let (gyr, acc, mag, truth) = turning(1100, 100.0, burst);
-        let out = run::<Lig>(&LigParams::default(), &Imu { gyr: &gyr, acc: &acc, mag: &mag }, 100.0, None).unwrap();
+        let out = run::<Lig>(
+            &LigParams::default(),
+            &Imu {
+                gyr: &gyr,
+                acc: &acc,
+                mag: &mag,
+            },
+            100.0,
+            None,
+        )
+        .unwrap();
         let raw = triad(&acc[1049], &mag[1049]).unwrap();
-        let (e_raw, e_lig) = (error_angles(&raw, &truth[1049])[2], error_angles(&out[1049], &truth[1049])[2]);
-        assert!(e_raw > 10f64.to_radians() && e_lig < 0.3 * e_raw, "raw {e_raw}, LIG {e_lig} rad");
+        let (e_raw, e_lig) = (
+            error_angles(&raw, &truth[1049])[2],
+            error_angles(&out[1049], &truth[1049])[2],
+        );
+        assert!(
+            e_raw > 10f64.to_radians() && e_lig < 0.3 * e_raw,
+            "raw {e_raw}, LIG {e_lig} rad"
+        );
     }
 
     #[test]
@@ -287,7 +359,13 @@ mod tests {
 
     #[test]
     fn rejects_bad_parameters() {
-        let bad = LigParams { c_a: 1.0, ..LigParams::default() };
-        assert!(matches!(Lig::new(&bad, 100.0, &[1.0, 0.0, 0.0, 0.0]), Err(CoreError::BadParameter { .. })));
+        let bad = LigParams {
+            c_a: 1.0,
+            ..LigParams::default()
+        };
+        assert!(matches!(
+            Lig::new(&bad, 100.0, &[1.0, 0.0, 0.0, 0.0]),
+            Err(CoreError::BadParameter { .. })
+        ));
     }
 }

@@ -39,7 +39,10 @@ pub struct MadgwickParams {
 
 impl Default for MadgwickParams {
     fn default() -> Self {
-        MadgwickParams { beta: 0.1, mag_ref: MagRef::Halved }
+        MadgwickParams {
+            beta: 0.1,
+            mag_ref: MagRef::Halved,
+        }
     }
 }
 
@@ -111,8 +114,10 @@ pub fn step<T: Real>(q: &mut [T; 4], beta: T, dt: T, g: [T; 3], obs: Obs<T>, mag
             let q2q2 = q2 * q2;
             let q3q3 = q3 * q3;
             let s0 = _4q0 * q2q2 + _2q2 * ax + _4q0 * q1q1 - _2q1 * ay;
-            let s1 = _4q1 * q3q3 - _2q3 * ax + c(4.0) * q0q0 * q1 - _2q0 * ay - _4q1 + _8q1 * q1q1 + _8q1 * q2q2 + _4q1 * az;
-            let s2 = c(4.0) * q0q0 * q2 + _2q0 * ax + _4q2 * q3q3 - _2q3 * ay - _4q2 + _8q2 * q1q1 + _8q2 * q2q2 + _4q2 * az;
+            let s1 =
+                _4q1 * q3q3 - _2q3 * ax + c(4.0) * q0q0 * q1 - _2q0 * ay - _4q1 + _8q1 * q1q1 + _8q1 * q2q2 + _4q1 * az;
+            let s2 =
+                c(4.0) * q0q0 * q2 + _2q0 * ax + _4q2 * q3q3 - _2q3 * ay - _4q2 + _8q2 * q1q1 + _8q2 * q2q2 + _4q2 * az;
             let s3 = c(4.0) * q1q1 * q3 - _2q1 * ax + c(4.0) * q2q2 * q3 - _2q2 * ay;
             Some([s0, s1, s2, s3])
         }
@@ -138,11 +143,16 @@ pub fn step<T: Real>(q: &mut [T; 4], beta: T, dt: T, g: [T; 3], obs: Obs<T>, mag
             let q2q3 = q2 * q3;
             let q3q3 = q3 * q3;
             // Reference direction of Earth's magnetic field
-            let hx = mx * q0q0 - _2q0my * q3 + _2q0mz * q2 + mx * q1q1 + _2q1 * my * q2 + _2q1 * mz * q3 - mx * q2q2 - mx * q3q3;
-            let hy = _2q0mx * q3 + my * q0q0 - _2q0mz * q1 + _2q1mx * q2 - my * q1q1 + my * q2q2 + _2q2 * mz * q3 - my * q3q3;
+            let hx = mx * q0q0 - _2q0my * q3 + _2q0mz * q2 + mx * q1q1 + _2q1 * my * q2 + _2q1 * mz * q3
+                - mx * q2q2
+                - mx * q3q3;
+            let hy = _2q0mx * q3 + my * q0q0 - _2q0mz * q1 + _2q1mx * q2 - my * q1q1 + my * q2q2 + _2q2 * mz * q3
+                - my * q3q3;
             let k = mag_ref.factor::<T>();
             let _2bx = k * (hx * hx + hy * hy).sqrt();
-            let _2bz = k * (-_2q0mx * q2 + _2q0my * q1 + mz * q0q0 + _2q1mx * q3 - mz * q1q1 + _2q2 * my * q3 - mz * q2q2 + mz * q3q3);
+            let _2bz = k
+                * (-_2q0mx * q2 + _2q0my * q1 + mz * q0q0 + _2q1mx * q3 - mz * q1q1 + _2q2 * my * q3 - mz * q2q2
+                    + mz * q3q3);
             let _4bx = c(2.0) * _2bx;
             let _4bz = c(2.0) * _2bz;
             // Gradient descent corrective step (objective terms shared by the four components)
@@ -153,9 +163,19 @@ pub fn step<T: Real>(q: &mut [T; 4], beta: T, dt: T, g: [T; 3], obs: Obs<T>, mag
             let fmy = _2bx * (q1q2 - q0q3) + _2bz * (q0q1 + q2q3) - my;
             let fmz = _2bx * (q0q2 + q1q3) + _2bz * (c(0.5) - q1q1 - q2q2) - mz;
             let s0 = -_2q2 * fgx + _2q1 * fgy - _2bz * q2 * fmx + (-_2bx * q3 + _2bz * q1) * fmy + _2bx * q2 * fmz;
-            let s1 = _2q3 * fgx + _2q0 * fgy - c(4.0) * q1 * fgz + _2bz * q3 * fmx + (_2bx * q2 + _2bz * q0) * fmy + (_2bx * q3 - _4bz * q1) * fmz;
-            let s2 = -_2q0 * fgx + _2q3 * fgy - c(4.0) * q2 * fgz + (-_4bx * q2 - _2bz * q0) * fmx + (_2bx * q1 + _2bz * q3) * fmy + (_2bx * q0 - _4bz * q2) * fmz;
-            let s3 = _2q1 * fgx + _2q2 * fgy + (-_4bx * q3 + _2bz * q1) * fmx + (-_2bx * q0 + _2bz * q2) * fmy + _2bx * q1 * fmz;
+            let s1 = _2q3 * fgx + _2q0 * fgy - c(4.0) * q1 * fgz
+                + _2bz * q3 * fmx
+                + (_2bx * q2 + _2bz * q0) * fmy
+                + (_2bx * q3 - _4bz * q1) * fmz;
+            let s2 = -_2q0 * fgx + _2q3 * fgy - c(4.0) * q2 * fgz
+                + (-_4bx * q2 - _2bz * q0) * fmx
+                + (_2bx * q1 + _2bz * q3) * fmy
+                + (_2bx * q0 - _4bz * q2) * fmz;
+            let s3 = _2q1 * fgx
+                + _2q2 * fgy
+                + (-_4bx * q3 + _2bz * q1) * fmx
+                + (-_2bx * q0 + _2bz * q2) * fmy
+                + _2bx * q1 * fmz;
             Some([s0, s1, s2, s3])
         }
     };
@@ -206,7 +226,12 @@ impl<T: Scalar> Filter for Madgwick<T> {
         params.check()?;
         check_rate(rate)?;
         let dt = T::c(1.0) / T::from_f64(rate);
-        let mut f = Madgwick { params: *params, dt, beta: T::from_f64(params.beta), q: [T::default(); 4] };
+        let mut f = Madgwick {
+            params: *params,
+            dt,
+            beta: T::from_f64(params.beta),
+            q: [T::default(); 4],
+        };
         f.set_state(q0);
         Ok(f)
     }
@@ -255,22 +280,42 @@ mod tests {
         let (gyr, acc, mag, truth, start) = synthetic(3000, 100.0);
         for mag_ref in [MagRef::Halved, MagRef::Fixed] {
             let p = MadgwickParams { beta: 0.1, mag_ref };
-            let imu = Imu { gyr: &gyr, acc: &acc, mag: &mag };
+            let imu = Imu {
+                gyr: &gyr,
+                acc: &acc,
+                mag: &mag,
+            };
             let est = run::<Madgwick<f64>>(&p, &imu, 100.0, Some(&start)).unwrap();
             let e = crate::metrics::error_angles(est.last().unwrap(), truth.last().unwrap());
             // Inclination has an exact fixed point; the halved reference biases the magnetic
             // residual, which still keeps heading within a few degrees.
             assert!(e[2].to_degrees() < 0.5, "{mag_ref:?} {e:?}");
-            assert!(e[1].to_degrees() < if mag_ref == MagRef::Fixed { 0.5 } else { 10.0 }, "{mag_ref:?} {e:?}");
+            assert!(
+                e[1].to_degrees() < if mag_ref == MagRef::Fixed { 0.5 } else { 10.0 },
+                "{mag_ref:?} {e:?}"
+            );
         }
     }
 
     #[test]
     fn fixed_reference_converges_from_a_wrong_heading() {
         let (gyr, acc, mag, truth, start) = synthetic(20000, 100.0);
-        let p = MadgwickParams { beta: 0.3, mag_ref: MagRef::Fixed };
+        let p = MadgwickParams {
+            beta: 0.3,
+            mag_ref: MagRef::Fixed,
+        };
         let q0 = mul(&from_rotvec(&[0.0, 0.0, 0.5]), &start);
-        let est = run::<Madgwick<f64>>(&p, &Imu { gyr: &gyr, acc: &acc, mag: &mag }, 100.0, Some(&q0)).unwrap();
+        let est = run::<Madgwick<f64>>(
+            &p,
+            &Imu {
+                gyr: &gyr,
+                acc: &acc,
+                mag: &mag,
+            },
+            100.0,
+            Some(&q0),
+        )
+        .unwrap();
         let e = crate::metrics::error_angles(est.last().unwrap(), truth.last().unwrap());
         // x-io corrects the pre-update state with the new sample, so the fixed point trails the
         // truth by about one sample's rotation, |ω|·dt = 0.54° here; the start was 28.6° off.
@@ -283,10 +328,33 @@ mod tests {
         let zeros = vec![[0.0; 3]; 200];
         let p = MadgwickParams::default();
         let q0 = initial_orientation(&acc[0], &mag[0]);
-        let gyro_only = run::<Madgwick<f32>>(&p, &Imu { gyr: &gyr, acc: &zeros, mag: &mag }, 100.0, Some(&q0)).unwrap();
-        let six_d = run::<Madgwick<f32>>(&p, &Imu { gyr: &gyr, acc: &acc, mag: &zeros }, 100.0, Some(&q0)).unwrap();
+        let gyro_only = run::<Madgwick<f32>>(
+            &p,
+            &Imu {
+                gyr: &gyr,
+                acc: &zeros,
+                mag: &mag,
+            },
+            100.0,
+            Some(&q0),
+        )
+        .unwrap();
+        let six_d = run::<Madgwick<f32>>(
+            &p,
+            &Imu {
+                gyr: &gyr,
+                acc: &acc,
+                mag: &zeros,
+            },
+            100.0,
+            Some(&q0),
+        )
+        .unwrap();
         let strap = crate::baseline::strapdown(&gyr, 100.0, &crate::filters::enu_to_nwu(&q0)).unwrap();
-        let e = crate::metrics::error_angles(&crate::filters::enu_to_nwu(gyro_only.last().unwrap()), strap.last().unwrap());
+        let e = crate::metrics::error_angles(
+            &crate::filters::enu_to_nwu(gyro_only.last().unwrap()),
+            strap.last().unwrap(),
+        );
         assert!(e[0] < 1e-4, "gyro-only differs from strapdown by {e:?}");
         assert!(six_d.iter().flatten().all(|v| v.is_finite()));
     }
@@ -294,28 +362,68 @@ mod tests {
     #[test]
     fn two_chunks_with_carried_state_equal_one_run() {
         let (gyr, acc, mag, _, _) = synthetic(1000, 285.0);
-        let p = MadgwickParams { beta: 0.12, mag_ref: MagRef::Halved };
-        let imu = Imu { gyr: &gyr, acc: &acc, mag: &mag };
+        let p = MadgwickParams {
+            beta: 0.12,
+            mag_ref: MagRef::Halved,
+        };
+        let imu = Imu {
+            gyr: &gyr,
+            acc: &acc,
+            mag: &mag,
+        };
         let q0 = initial_orientation(&acc[0], &mag[0]);
         let whole = run::<Madgwick<f32>>(&p, &imu, 285.0, Some(&q0)).unwrap();
         let mut a = Madgwick::<f32>::new(&p, 285.0, &q0).unwrap();
         let mut out = vec![[0.0; 4]; 1000];
         let (lo, hi) = out.split_at_mut(400);
-        a.update_batch(&Imu { gyr: &gyr[..400], acc: &acc[..400], mag: &mag[..400] }, lo).unwrap();
+        a.update_batch(
+            &Imu {
+                gyr: &gyr[..400],
+                acc: &acc[..400],
+                mag: &mag[..400],
+            },
+            lo,
+        )
+        .unwrap();
         let mut b = Madgwick::<f32>::new(&p, 285.0, &[1.0, 0.0, 0.0, 0.0]).unwrap();
         b.q = a.q;
-        b.update_batch(&Imu { gyr: &gyr[400..], acc: &acc[400..], mag: &mag[400..] }, hi).unwrap();
+        b.update_batch(
+            &Imu {
+                gyr: &gyr[400..],
+                acc: &acc[400..],
+                mag: &mag[400..],
+            },
+            hi,
+        )
+        .unwrap();
         assert_eq!(whole, out);
     }
 
     #[test]
     fn rejects_bad_parameters_and_input() {
         let q0 = [1.0, 0.0, 0.0, 0.0];
-        assert!(Madgwick::<f32>::new(&MadgwickParams { beta: -1.0, ..Default::default() }, 100.0, &q0).is_err());
+        assert!(Madgwick::<f32>::new(
+            &MadgwickParams {
+                beta: -1.0,
+                ..Default::default()
+            },
+            100.0,
+            &q0
+        )
+        .is_err());
         assert!(Madgwick::<f32>::new(&MadgwickParams::default(), 0.0, &q0).is_err());
         let bad = vec![[f64::INFINITY, 0.0, 0.0]];
         let ok = vec![[0.0, 0.0, 1.0]];
-        let err = run::<Madgwick<f32>>(&MadgwickParams::default(), &Imu { gyr: &ok, acc: &bad, mag: &ok }, 100.0, None);
+        let err = run::<Madgwick<f32>>(
+            &MadgwickParams::default(),
+            &Imu {
+                gyr: &ok,
+                acc: &bad,
+                mag: &ok,
+            },
+            100.0,
+            None,
+        );
         assert_eq!(err, Err(CoreError::NonFinite { what: "acc", index: 0 }));
     }
 }

@@ -56,7 +56,11 @@ pub fn step<T: Real>(s: &mut MahonyState<T>, two_kp: T, two_ki: T, dt: T, g: [T;
             let halfvy = q0 * q1 + q2 * q3;
             let halfvz = q0 * q0 - c(0.5) + q3 * q3;
             // Error is sum of cross product between estimated and measured direction of gravity
-            Some([ay * halfvz - az * halfvy, az * halfvx - ax * halfvz, ax * halfvy - ay * halfvx])
+            Some([
+                ay * halfvz - az * halfvy,
+                az * halfvx - ax * halfvz,
+                ax * halfvy - ay * halfvx,
+            ])
         }
         Obs::AccMag([ax, ay, az], [mx, my, mz]) => {
             let q0q0 = q0 * q0;
@@ -148,7 +152,10 @@ impl<T: Scalar> Filter for Mahony<T> {
             two_kp: T::from_f64(2.0 * params.kp),
             two_ki: T::from_f64(2.0 * params.ki),
             dt: T::c(1.0) / T::from_f64(rate),
-            state: MahonyState { q: [zero; 4], integral: [zero; 3] },
+            state: MahonyState {
+                q: [zero; 4],
+                integral: [zero; 3],
+            },
         };
         f.set_quat(q0);
         Ok(f)
@@ -185,7 +192,15 @@ mod tests {
         let q0 = crate::filters::NWU_TO_ENU;
         let mut f = Mahony::<f64>::new(&p, 100.0, &q0).unwrap();
         let mut out = vec![[0.0; 4]; n];
-        f.update_batch(&Imu { gyr: &gyr, acc: &acc, mag: &mag }, &mut out).unwrap();
+        f.update_batch(
+            &Imu {
+                gyr: &gyr,
+                acc: &acc,
+                mag: &mag,
+            },
+            &mut out,
+        )
+        .unwrap();
         for k in 0..3 {
             assert!((f.state.integral[k] + bias[k]).abs() < 1e-6, "{:?}", f.state.integral);
         }
@@ -219,7 +234,17 @@ mod tests {
             truth.push(q);
         }
         let mag = vec![[0.0; 3]; 5000];
-        let est = run::<Mahony<f32>>(&MahonyParams::default(), &Imu { gyr: &gyr, acc: &acc, mag: &mag }, 200.0, Some(&start)).unwrap();
+        let est = run::<Mahony<f32>>(
+            &MahonyParams::default(),
+            &Imu {
+                gyr: &gyr,
+                acc: &acc,
+                mag: &mag,
+            },
+            200.0,
+            Some(&start),
+        )
+        .unwrap();
         let e = crate::metrics::error_angles(&est[4999], &truth[4999]);
         // One sample of lag (the correction uses the pre-update state): |ω|·dt = 0.18°.
         assert!(e[2].to_degrees() < 0.18, "{e:?}");
@@ -232,16 +257,36 @@ mod tests {
         let acc: Vec<[f64; 3]> = (0..n).map(|k| [0.5, (k as f64 * 0.02).cos(), 9.7]).collect();
         let mag: Vec<[f64; 3]> = (0..n).map(|k| [20.0, 3.0 * (k as f64 * 0.03).sin(), -40.0]).collect();
         let p = MahonyParams { kp: 0.74, ki: 0.0012 };
-        let imu = Imu { gyr: &gyr, acc: &acc, mag: &mag };
+        let imu = Imu {
+            gyr: &gyr,
+            acc: &acc,
+            mag: &mag,
+        };
         let q0 = initial_orientation(&acc[0], &mag[0]);
         let whole = run::<Mahony<f32>>(&p, &imu, 285.0, Some(&q0)).unwrap();
         let mut a = Mahony::<f32>::new(&p, 285.0, &q0).unwrap();
         let mut out = vec![[0.0; 4]; n];
         let (lo, hi) = out.split_at_mut(300);
-        a.update_batch(&Imu { gyr: &gyr[..300], acc: &acc[..300], mag: &mag[..300] }, lo).unwrap();
+        a.update_batch(
+            &Imu {
+                gyr: &gyr[..300],
+                acc: &acc[..300],
+                mag: &mag[..300],
+            },
+            lo,
+        )
+        .unwrap();
         let mut b = Mahony::<f32>::new(&p, 285.0, &[1.0, 0.0, 0.0, 0.0]).unwrap();
         b.state = a.state;
-        b.update_batch(&Imu { gyr: &gyr[300..], acc: &acc[300..], mag: &mag[300..] }, hi).unwrap();
+        b.update_batch(
+            &Imu {
+                gyr: &gyr[300..],
+                acc: &acc[300..],
+                mag: &mag[300..],
+            },
+            hi,
+        )
+        .unwrap();
         assert_eq!(whole, out);
     }
 }

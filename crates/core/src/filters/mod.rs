@@ -89,7 +89,11 @@ pub(crate) fn check_rate(rate: f64) -> Result<(), CoreError> {
     if rate.is_finite() && rate > 0.0 {
         Ok(())
     } else {
-        Err(CoreError::BadParameter { name: "rate".into(), value: rate, reason: "must be a positive sampling rate in Hz" })
+        Err(CoreError::BadParameter {
+            name: "rate".into(),
+            value: rate,
+            reason: "must be a positive sampling rate in Hz",
+        })
     }
 }
 
@@ -97,12 +101,20 @@ pub(crate) fn check_gain(name: &str, value: f64) -> Result<(), CoreError> {
     if value.is_finite() && value >= 0.0 {
         Ok(())
     } else {
-        Err(CoreError::BadParameter { name: name.into(), value, reason: "must be finite and >= 0" })
+        Err(CoreError::BadParameter {
+            name: name.into(),
+            value,
+            reason: "must be finite and >= 0",
+        })
     }
 }
 
 fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 fn unit(v: &[f64; 3]) -> Option<[f64; 3]> {
@@ -115,16 +127,36 @@ pub fn quat_from_rows(m: &[[f64; 3]; 3]) -> Quat {
     let tr = m[0][0] + m[1][1] + m[2][2];
     let q = if tr > 0.0 {
         let s = 2.0 * (1.0 + tr).sqrt();
-        [0.25 * s, (m[2][1] - m[1][2]) / s, (m[0][2] - m[2][0]) / s, (m[1][0] - m[0][1]) / s]
+        [
+            0.25 * s,
+            (m[2][1] - m[1][2]) / s,
+            (m[0][2] - m[2][0]) / s,
+            (m[1][0] - m[0][1]) / s,
+        ]
     } else if m[0][0] > m[1][1] && m[0][0] > m[2][2] {
         let s = 2.0 * (1.0 + m[0][0] - m[1][1] - m[2][2]).sqrt();
-        [(m[2][1] - m[1][2]) / s, 0.25 * s, (m[0][1] + m[1][0]) / s, (m[0][2] + m[2][0]) / s]
+        [
+            (m[2][1] - m[1][2]) / s,
+            0.25 * s,
+            (m[0][1] + m[1][0]) / s,
+            (m[0][2] + m[2][0]) / s,
+        ]
     } else if m[1][1] > m[2][2] {
         let s = 2.0 * (1.0 + m[1][1] - m[0][0] - m[2][2]).sqrt();
-        [(m[0][2] - m[2][0]) / s, (m[0][1] + m[1][0]) / s, 0.25 * s, (m[1][2] + m[2][1]) / s]
+        [
+            (m[0][2] - m[2][0]) / s,
+            (m[0][1] + m[1][0]) / s,
+            0.25 * s,
+            (m[1][2] + m[2][1]) / s,
+        ]
     } else {
         let s = 2.0 * (1.0 + m[2][2] - m[0][0] - m[1][1]).sqrt();
-        [(m[1][0] - m[0][1]) / s, (m[0][2] + m[2][0]) / s, (m[1][2] + m[2][1]) / s, 0.25 * s]
+        [
+            (m[1][0] - m[0][1]) / s,
+            (m[0][2] + m[2][0]) / s,
+            (m[1][2] + m[2][1]) / s,
+            0.25 * s,
+        ]
     };
     let q = normalized(&q);
     if q[0] < 0.0 {
@@ -171,7 +203,9 @@ pub fn run<F: Filter>(params: &F::Params, imu: &Imu<'_>, rate: f64, q0: Option<&
     if imu.is_empty() {
         return Ok(Vec::new());
     }
-    let q0 = q0.copied().unwrap_or_else(|| initial_orientation(&imu.acc[0], &imu.mag[0]));
+    let q0 = q0
+        .copied()
+        .unwrap_or_else(|| initial_orientation(&imu.acc[0], &imu.mag[0]));
     let mut f = F::new(params, rate, &q0)?;
     let mut out = vec![[0.0; 4]; imu.len()];
     f.update_batch(imu, &mut out)?;
@@ -202,7 +236,11 @@ mod tests {
 
     #[test]
     fn degenerate_first_samples_still_give_unit_quaternions() {
-        for (acc, mag) in [([0.0; 3], [1.0, 2.0, 3.0]), ([0.0, 0.0, 9.8], [0.0; 3]), ([1.0, 0.0, 0.0], [5.0, 0.0, 0.0])] {
+        for (acc, mag) in [
+            ([0.0; 3], [1.0, 2.0, 3.0]),
+            ([0.0, 0.0, 9.8], [0.0; 3]),
+            ([1.0, 0.0, 0.0], [5.0, 0.0, 0.0]),
+        ] {
             let q = initial_orientation(&acc, &mag);
             let n: f64 = q.iter().map(|v| v * v).sum();
             assert!((n - 1.0).abs() < 1e-12, "{acc:?} {mag:?} {q:?}");

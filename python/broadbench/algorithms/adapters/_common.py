@@ -26,5 +26,7 @@ def require(module: str, distribution: str):
     try:
         return importlib.import_module(module)
     except ImportError:
-        raise SelectionError(f"this algorithm needs the Python package '{distribution}', which is not installed",
-                             hint=f"pip install {distribution}  (or pip install 'broadbench[adapters]')") from None
+        raise SelectionError(
+            f"this algorithm needs the Python package '{distribution}', which is not installed",
+            hint=f"pip install {distribution}  (or pip install 'broadbench[adapters]')",
+        ) from None

@@ -22,15 +22,30 @@ STANDARD_GRAVITY = 9.80665  # m/s² per g
 
 PARAMS = (
     Param("gain", 0.5, "", (1e-3, 50.0), "log", doc="feedback gain after the 3 s start-up ramp; imufusion default 0.5"),
-    Param("acceleration_rejection", 10.0, "deg", (0.0, 180.0),
-          doc="accelerometer ignored while its inclination error exceeds this; 0 disables (imufusion's "
-              "AhrsSettings() default), 10 is Fusion's recommendation"),
-    Param("magnetic_rejection", 10.0, "deg", (0.0, 180.0),
-          doc="magnetometer ignored while its heading error exceeds this; 0 disables (AhrsSettings() default), "
-              "10 is Fusion's recommendation; unused by 6D"),
-    Param("rejection_timeout", 5.0, "s", (0.0, 600.0),
-          doc="longest rejection before recovery forces the sensor back in (seconds: checked against imufusion "
-              "1.3.3 at 100 Hz); 0 disables rejection"),
+    Param(
+        "acceleration_rejection",
+        10.0,
+        "deg",
+        (0.0, 180.0),
+        doc="accelerometer ignored while its inclination error exceeds this; 0 disables (imufusion's "
+        "AhrsSettings() default), 10 is Fusion's recommendation",
+    ),
+    Param(
+        "magnetic_rejection",
+        10.0,
+        "deg",
+        (0.0, 180.0),
+        doc="magnetometer ignored while its heading error exceeds this; 0 disables (AhrsSettings() default), "
+        "10 is Fusion's recommendation; unused by 6D",
+    ),
+    Param(
+        "rejection_timeout",
+        5.0,
+        "s",
+        (0.0, 600.0),
+        doc="longest rejection before recovery forces the sensor back in (seconds: checked against imufusion "
+        "1.3.3 at 100 Hz); 0 disables rejection",
+    ),
 )
 
 
@@ -63,6 +78,16 @@ def estimate(trial, variant: str, params: dict) -> np.ndarray:
     return out
 
 
-register(Algorithm("fusion", "x-io Fusion AHRS (revised Madgwick filter with rejection and recovery; imufusion)",
-                   estimate, PARAMS, ("9D", "6D"), runs_in="python", version=adapter_version("imufusion", 1),
-                   variant_dims={"6D": "6D"}, source="imufusion.Ahrs"))
+register(
+    Algorithm(
+        "fusion",
+        "x-io Fusion AHRS (revised Madgwick filter with rejection and recovery; imufusion)",
+        estimate,
+        PARAMS,
+        ("9D", "6D"),
+        runs_in="python",
+        version=adapter_version("imufusion", 1),
+        variant_dims={"6D": "6D"},
+        source="imufusion.Ahrs",
+    )
+)

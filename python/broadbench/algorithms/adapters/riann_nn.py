@@ -40,6 +40,18 @@ def estimate(trial, variant: str, params: dict) -> np.ndarray:
     return quat_normalize(np.asarray(q, dtype=np.float64))
 
 
-register(Algorithm("riann", "RIANN recurrent neural network attitude estimator, 6D (riann package, ONNX)",
-                   estimate, (), ("6D",), uses_mag=False, runs_in="python", version=adapter_version("riann", 1),
-                   dims="6D", slow=True, source="riann.RIANN"))
+register(
+    Algorithm(
+        "riann",
+        "RIANN recurrent neural network attitude estimator, 6D (riann package, ONNX)",
+        estimate,
+        (),
+        ("6D",),
+        uses_mag=False,
+        runs_in="python",
+        version=adapter_version("riann", 1),
+        dims="6D",
+        slow=True,
+        source="riann.RIANN",
+    )
+)

@@ -16,17 +16,33 @@ from broadbench.algorithms.adapters._common import adapter_version, require
 from broadbench.algorithms.registry import register
 from broadbench.algorithms.spec import Algorithm, Param
 
-_SWITCHES = {"no-motion-bias": "motionBiasEstEnabled", "no-rest-bias": "restBiasEstEnabled",
-             "no-mag-rejection": "magDistRejectionEnabled"}
-FULL_VARIANTS = ("9D", "6D") + tuple(f"9D-{s}" for s in _SWITCHES) + tuple(
-    f"6D-{s}" for s in _SWITCHES if s != "no-mag-rejection")
+_SWITCHES = {
+    "no-motion-bias": "motionBiasEstEnabled",
+    "no-rest-bias": "restBiasEstEnabled",
+    "no-mag-rejection": "magDistRejectionEnabled",
+}
+FULL_VARIANTS = (
+    ("9D", "6D") + tuple(f"9D-{s}" for s in _SWITCHES) + tuple(f"6D-{s}" for s in _SWITCHES if s != "no-mag-rejection")
+)
 BASIC_VARIANTS = ("9D", "6D")
 
 PARAMS = (
-    Param("tauAcc", 3.0, "s", (0.05, 100.0), "log",
-          doc="time constant of the accelerometer (inclination) correction; vqf default 3 s"),
-    Param("tauMag", 9.0, "s", (0.05, 1000.0), "log",
-          doc="time constant of the magnetometer (heading) correction; vqf default 9 s, unused by 6D"),
+    Param(
+        "tauAcc",
+        3.0,
+        "s",
+        (0.05, 100.0),
+        "log",
+        doc="time constant of the accelerometer (inclination) correction; vqf default 3 s",
+    ),
+    Param(
+        "tauMag",
+        9.0,
+        "s",
+        (0.05, 1000.0),
+        "log",
+        doc="time constant of the magnetometer (heading) correction; vqf default 9 s, unused by 6D",
+    ),
 )
 
 
@@ -59,20 +75,51 @@ def estimate_basic(trial, variant: str, params: dict) -> np.ndarray:
 def estimate_offline(trial, variant: str, params: dict) -> np.ndarray:
     vqf = require("vqf", "vqf")
     nine_d, settings = _settings(variant, params)
-    return _quat(vqf.offlineVQF(trial.gyr, trial.acc, trial.mag if nine_d else None, 1.0 / trial.rate, settings),
-                 nine_d)
+    return _quat(
+        vqf.offlineVQF(trial.gyr, trial.acc, trial.mag if nine_d else None, 1.0 / trial.rate, settings), nine_d
+    )
 
 
 def _six_d(variants):
     return {v: "6D" for v in variants if v.startswith("6D")}
 
 
-register(Algorithm("vqf", "VQF, versatile quaternion-based filter with bias estimation and magnetic disturbance "
-                   "rejection (vqf package)", estimate_full, PARAMS, FULL_VARIANTS, runs_in="python",
-                   version=adapter_version("vqf", 1), variant_dims=_six_d(FULL_VARIANTS), source="vqf.VQF"))
-register(Algorithm("vqf-basic", "BasicVQF: VQF without bias estimation and disturbance rejection (vqf package)",
-                   estimate_basic, PARAMS, BASIC_VARIANTS, runs_in="python", version=adapter_version("vqf", 1),
-                   variant_dims=_six_d(BASIC_VARIANTS), source="vqf.BasicVQF"))
-register(Algorithm("vqf-offline", "offline VQF: forward-backward VQF using the whole recording (vqf package)",
-                   estimate_offline, PARAMS, FULL_VARIANTS, runs_in="python", version=adapter_version("vqf", 1),
-                   variant_dims=_six_d(FULL_VARIANTS), source="vqf.offlineVQF"))
+register(
+    Algorithm(
+        "vqf",
+        "VQF, versatile quaternion-based filter with bias estimation and magnetic disturbance rejection (vqf package)",
+        estimate_full,
+        PARAMS,
+        FULL_VARIANTS,
+        runs_in="python",
+        version=adapter_version("vqf", 1),
+        variant_dims=_six_d(FULL_VARIANTS),
+        source="vqf.VQF",
+    )
+)
+register(
+    Algorithm(
+        "vqf-basic",
+        "BasicVQF: VQF without bias estimation and disturbance rejection (vqf package)",
+        estimate_basic,
+        PARAMS,
+        BASIC_VARIANTS,
+        runs_in="python",
+        version=adapter_version("vqf", 1),
+        variant_dims=_six_d(BASIC_VARIANTS),
+        source="vqf.BasicVQF",
+    )
+)
+register(
+    Algorithm(
+        "vqf-offline",
+        "offline VQF: forward-backward VQF using the whole recording (vqf package)",
+        estimate_offline,
+        PARAMS,
+        FULL_VARIANTS,
+        runs_in="python",
+        version=adapter_version("vqf", 1),
+        variant_dims=_six_d(FULL_VARIANTS),
+        source="vqf.offlineVQF",
+    )
+)
