@@ -8,8 +8,8 @@ import h5py
 import numpy as np
 
 from broadbench.data import Trial
-from broadbench.metrics import trial_rmse
 from broadbench.frames import quat_conj, quat_from_axis_angle, quat_mul, quat_rotate, quat_slerp
+from broadbench.metrics import trial_rmse
 
 OMC_RATE = 120.0
 """BROAD's OptiTrack rate (paper Section 4.1)."""

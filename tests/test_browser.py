@@ -22,7 +22,6 @@ from pathlib import Path
 import pytest
 import websocket  # websocket-client, a dev dependency
 
-
 pytestmark = pytest.mark.browser
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
@@ -121,9 +120,8 @@ def chromium():
 
 @pytest.fixture(scope="module")
 def report_dir(tmp_path_factory, dataset, data_dir):
-    from reports_support import fill_store
-
     from broadbench.reports import build_report
+    from reports_support import fill_store
 
     tmp = tmp_path_factory.mktemp("browser")
     store = fill_store(tmp / "results.sqlite", dataset)

@@ -10,7 +10,6 @@ import pytest
 from broadbench.data import Dataset, load_trial, resolve_data_dir
 from broadbench.data.location import ENV_VAR, user_data_dir
 from broadbench.errors import DataError, SelectionError
-
 from conftest import synthetic_fields, write_broad_hdf5
 
 

@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from prep_support import Frames, heading_offset_and_rmse, unalign
 
 from broadbench.errors import DataError
 from broadbench.frames import quat_from_axis_angle, quat_mul
 from broadbench.prep import AlignResult, align
 from broadbench.quality import check_trial
+from prep_support import Frames, heading_offset_and_rmse, unalign
 
 
 @pytest.mark.parametrize(("number", "lever_arm"), [("02", False), ("03", False), ("05", False), ("07", True)])

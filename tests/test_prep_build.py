@@ -8,10 +8,10 @@ import json
 
 import numpy as np
 import scipy.io
-from prep_support import heading_offset_and_rmse, random_frames, raw_recordings, write_h5
 
 from broadbench.data import Dataset, load_trial
 from broadbench.prep import build
+from prep_support import heading_offset_and_rmse, random_frames, raw_recordings, write_h5
 
 
 def test_build_from_raw_recordings(dataset, tmp_path):

@@ -6,10 +6,10 @@ import json
 
 import numpy as np
 import pytest
-from prep_support import random_frames, raw_recordings
 
 from broadbench.cli.main import run
 from broadbench.frames import quat_conj, quat_mul, quat_to_rotvec
+from prep_support import random_frames, raw_recordings
 
 
 def angle_deg(a, b) -> float:

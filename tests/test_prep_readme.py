@@ -8,9 +8,9 @@ import shlex
 from pathlib import Path
 
 import numpy as np
-from prep_support import OMC_RATE, heading_offset_and_rmse, random_frames, raw_recordings, write_h5
 
 from broadbench.cli.main import run
+from prep_support import OMC_RATE, heading_offset_and_rmse, random_frames, raw_recordings, write_h5
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 

@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from prep_support import OMC_RATE, unsync
 
 from broadbench.data import Dataset
 from broadbench.errors import DataError
 from broadbench.metrics import trial_rmse
 from broadbench.prep import sync
+from prep_support import OMC_RATE, unsync
 
 # "Any trial": every present one (about half a second each). 11 and 27 rotate little, so the coarse
 # search lands a few ms off and the refinement has to move from a start close to its optimum (a start

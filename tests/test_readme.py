@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from broadbench.cli.main import run
-from broadbench.frames import EarthFrame, _TO_ENU, quat_conj, quat_from_axis_angle, quat_mul
+from broadbench.frames import _TO_ENU, EarthFrame, quat_conj, quat_from_axis_angle, quat_mul
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 

@@ -20,14 +20,13 @@ from matplotlib.collections import PathCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
-from reports_support import GROUPS, bowl_grid, summary_of, synthetic_results
-
 from broadbench.metrics import METRICS, Metric, error_angles, trial_rmse
 from broadbench.quality import trial_stats
 from broadbench.reports import AlgorithmResult
 from broadbench.reports import figures as F
 from broadbench.reports.style import OKABE_ITO, Palette
 from broadbench.reports.tables import Interval, group_table, leaderboard_table, trial_table
+from reports_support import GROUPS, bowl_grid, summary_of, synthetic_results
 
 REFERENCE = "reference/results_madgwick_average_rmse.json"
 

@@ -12,12 +12,11 @@ from html.parser import HTMLParser
 import numpy as np
 import pytest
 
-from reports_support import STORE_TRIALS, fill_store
-
 from broadbench.cli.main import run
 from broadbench.evaluation import evaluate_algorithm
 from broadbench.reports import build_report
 from broadbench.search import summary_from_store
+from reports_support import STORE_TRIALS, fill_store
 
 MAGIC = {"pdf": b"%PDF", "png": b"\x89PNG", "svg": b"<?xml"}
 
@@ -235,9 +234,8 @@ def test_plot_trial_of_the_issue_matches_the_published_rmse(tmp_path, capsys, da
 
 
 def test_figure_9_shows_the_four_best_and_compares_the_best_two(tmp_path):
-    from reports_support import bowl_grid, summary_of, synthetic_results
-
     from broadbench.reports import AlgorithmResult, build_report_from_results
+    from reports_support import bowl_grid, summary_of, synthetic_results
 
     extra = [
         bowl_grid(f"plugin{k}", {"gain": [0.5, 1.0, 2.0]}, {"gain": 1.0}, scale=s, seed=5 + k)
@@ -290,9 +288,8 @@ def test_cli_plot_trial_at_the_stored_tagp_setting(store, tmp_path, capsys):
 
 
 def test_figure_10_leaves_untunable_baselines_out_and_says_so(tmp_path):
-    from reports_support import synthetic_results
-
     from broadbench.reports import build_report_from_results
+    from reports_support import synthetic_results
 
     results = synthetic_results()  # madgwick (1 parameter), mahony (2), triad (none)
     report = build_report_from_results(results, tmp_path / "r", formats=("svg",))

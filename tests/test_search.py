@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 import search_analytic  # noqa: F401  (registers offset, logoffset, kernelled)
 import search_plugins  # noqa: F401  (registers lowpass_triad, flaky, slow_triad)
+from broadbench.algorithms import get
 from broadbench.cli.main import run
 from broadbench.data.dataset import Group
 from broadbench.errors import SelectionError
@@ -21,7 +22,6 @@ from broadbench.search import search, summarize
 from broadbench.search.compare import compare, paired_stats, side
 from broadbench.search.grid import linear_range, parse_grid_item, resolve_grid
 from broadbench.search.summary import bootstrap_tagp
-from broadbench.algorithms import get
 
 # Short trials keep the real-data tests quick: 02, 05 (rotation), 24 (tapping), 32 (attached magnet).
 FEW = "2,5,24,32"

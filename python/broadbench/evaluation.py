@@ -224,7 +224,7 @@ class GridResult:
         ]
 
 
-def expand_grid(grid: dict[str, "list[float]"] | list[dict[str, float]]) -> list[dict[str, float]]:
+def expand_grid(grid: dict[str, list[float]] | list[dict[str, float]]) -> list[dict[str, float]]:
     """A dict of value lists becomes its Cartesian product (first name varies slowest)."""
     if isinstance(grid, list):
         return [dict(s) for s in grid]

@@ -43,7 +43,7 @@ class Rmse:
     inclination: float
 
     @classmethod
-    def from_rad(cls, values) -> "Rmse":
+    def from_rad(cls, values) -> Rmse:
         t, h, i = np.rad2deg(np.asarray(values, dtype=float))
         return cls(float(t), float(h), float(i))
 
@@ -54,7 +54,7 @@ class Rmse:
         return {m.key: self[m] for m in METRICS}
 
     @classmethod
-    def mean(cls, values: "list[Rmse]") -> "Rmse":
+    def mean(cls, values: list[Rmse]) -> Rmse:
         if not values:
             return cls(float("nan"), float("nan"), float("nan"))
         a = np.array([[v.total, v.heading, v.inclination] for v in values])

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -23,7 +23,7 @@ def _param_text(p) -> str:
 
 def algorithms(
     names: Annotated[
-        Optional[list[str]], typer.Argument(help="only these (registered names or module:function plugins)")
+        list[str] | None, typer.Argument(help="only these (registered names or module:function plugins)")
     ] = None,
     json: JsonOpt = False,
 ) -> None:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -25,10 +25,10 @@ def compare_(
     a: Annotated[str, typer.Argument(help="first algorithm, ALGO or ALGO@VARIANT")],
     b: Annotated[str, typer.Argument(help="second algorithm, ALGO or ALGO@VARIANT")],
     param_a: Annotated[
-        Optional[list[str]], typer.Option("--param-a", help="A's setting NAME=VALUE (default: its TAGP)")
+        list[str] | None, typer.Option("--param-a", help="A's setting NAME=VALUE (default: its TAGP)")
     ] = None,
     param_b: Annotated[
-        Optional[list[str]], typer.Option("--param-b", help="B's setting NAME=VALUE (default: its TAGP)")
+        list[str] | None, typer.Option("--param-b", help="B's setting NAME=VALUE (default: its TAGP)")
     ] = None,
     metric: Annotated[Metric, typer.Option("--metric", help="which RMSE to compare")] = Metric.TOTAL,
     store: StoreOpt = Path(DEFAULT_STORE),

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from enum import Enum
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -98,7 +98,7 @@ def fetch_(
     format: Annotated[_Format, typer.Option("--format", help="which copy of each trial to download")] = _Format.hdf5,
     trials: TrialsOpt = None,
     base_url: Annotated[
-        Optional[str], typer.Option("--base-url", help="mirror of the BROAD repository (raw files)")
+        str | None, typer.Option("--base-url", help="mirror of the BROAD repository (raw files)")
     ] = None,
     json: JsonOpt = False,
 ) -> None:

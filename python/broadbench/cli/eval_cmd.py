@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -23,12 +23,12 @@ def register(app: typer.Typer) -> None:
 
 def eval_(
     algorithms: Annotated[
-        Optional[list[str]], typer.Argument(help="registered algorithms (see `broadbench algorithms`)")
+        list[str] | None, typer.Argument(help="registered algorithms (see `broadbench algorithms`)")
     ] = None,
     param: ParamOpt = None,
     variant: VariantOpt = None,
     estimates: Annotated[
-        Optional[Path],
+        Path | None,
         typer.Option("--estimates", help="HDF5/MAT/NPZ with one (N,4) array per trial, or a folder of <trial>.csv"),
     ] = None,
     frame: Annotated[EarthFrame, typer.Option("--frame", help="earth frame of --estimates")] = EarthFrame.ENU,

@@ -8,10 +8,17 @@ import typer
 from rich.text import Text
 
 from broadbench import __version__
-from broadbench.cli import algorithms_cmd, data_cmd, eval_cmd
-from broadbench.cli import compare_cmd, results_cmd, search_cmd
-from broadbench.cli import report_cmd
-from broadbench.cli import prep_cmd, quality_cmd
+from broadbench.cli import (
+    algorithms_cmd,
+    compare_cmd,
+    data_cmd,
+    eval_cmd,
+    prep_cmd,
+    quality_cmd,
+    report_cmd,
+    results_cmd,
+    search_cmd,
+)
 from broadbench.cli.output import err_console
 from broadbench.errors import BroadbenchError
 

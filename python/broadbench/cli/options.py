@@ -3,21 +3,19 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
 from broadbench.errors import SelectionError
 
 DataOpt = Annotated[
-    Optional[Path], typer.Option("--data", help="BROAD folder (default: $BROADBENCH_DATA, then the user data dir)")
+    Path | None, typer.Option("--data", help="BROAD folder (default: $BROADBENCH_DATA, then the user data dir)")
 ]
 JsonOpt = Annotated[bool, typer.Option("--json", help="print one JSON document instead of tables")]
-TrialsOpt = Annotated[
-    Optional[str], typer.Option("--trials", help="selection: names, numbers, 24-31, globs, group:NAME")
-]
-ParamOpt = Annotated[Optional[list[str]], typer.Option("--param", "-p", help="parameter NAME=VALUE (repeatable)")]
-VariantOpt = Annotated[Optional[str], typer.Option("--variant", help="algorithm variant")]
+TrialsOpt = Annotated[str | None, typer.Option("--trials", help="selection: names, numbers, 24-31, globs, group:NAME")]
+ParamOpt = Annotated[list[str] | None, typer.Option("--param", "-p", help="parameter NAME=VALUE (repeatable)")]
+VariantOpt = Annotated[str | None, typer.Option("--variant", help="algorithm variant")]
 
 
 def parse_params(items: list[str] | None) -> dict[str, float]:

@@ -5,11 +5,10 @@ from __future__ import annotations
 import json
 import math
 import sys
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 from rich.console import Console
 from rich.table import Table
-
 
 # Piped output (CI logs, files) gets a wide fixed width so tables with long trial names stay readable.
 console = Console(width=None if sys.stdout.isatty() else 200)

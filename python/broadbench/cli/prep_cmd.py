@@ -7,7 +7,7 @@ alignment.json), then ``prep build`` a configuration whose trials use that align
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import numpy as np
 import typer
@@ -23,7 +23,7 @@ app = typer.Typer(
     help="Build your own benchmark: synchronize, align, annotate and write BROAD-format trials.", no_args_is_help=True
 )
 
-OutOpt = Annotated[Optional[Path], typer.Option("--out", "-o", help="write the result to this file")]
+OutOpt = Annotated[Path | None, typer.Option("--out", "-o", help="write the result to this file")]
 
 
 @app.command("sync")
@@ -115,7 +115,7 @@ def align_cmd(
 def annotate_cmd(
     trial: Annotated[Path, typer.Argument(help="trial in BROAD format (.hdf5/.mat)")],
     intervals: Annotated[
-        Optional[Path],
+        Path | None,
         typer.Option(
             "--intervals", help='motion intervals: CSV "start_s,end_s" rows or JSON {"motion": [[s, e], ...]}'
         ),
@@ -153,7 +153,7 @@ def build_cmd(
     ],
     out: Annotated[Path, typer.Option("--out", "-o", help="dataset folder to write (data_hdf5/, data_mat/)")],
     formats: Annotated[
-        Optional[list[str]], typer.Option("--format", help="hdf5 and/or mat (repeatable; default both)")
+        list[str] | None, typer.Option("--format", help="hdf5 and/or mat (repeatable; default both)")
     ] = None,
     json: JsonOpt = False,
 ) -> None:

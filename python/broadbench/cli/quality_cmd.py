@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -14,7 +14,7 @@ from broadbench.data import Dataset
 from broadbench.quality import Limits, check_trials, dataset_stats
 
 TrialsArg = Annotated[
-    Optional[str], typer.Argument(help="selection: names, numbers, 24-31, globs, group:NAME (default all)")
+    str | None, typer.Argument(help="selection: names, numbers, 24-31, globs, group:NAME (default all)")
 ]
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import shlex
 import sys
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -38,7 +38,7 @@ def report(
     output: Annotated[Path, typer.Option("--output", "-o", help="folder for report.html, figures/ and tables/")],
     store: StoreOpt = Path("broadbench-results.sqlite"),
     algorithms: Annotated[
-        Optional[list[str]],
+        list[str] | None,
         typer.Option(
             "--algorithms", "-a", help="ALGO or ALGO@VARIANT, repeatable or comma-separated (default: all stored)"
         ),
@@ -80,11 +80,11 @@ def plot_trial_cmd(
     param: ParamOpt = None,
     variant: VariantOpt = None,
     output: Annotated[
-        Optional[Path],
+        Path | None,
         typer.Option("--output", "-o", help="figure file: .pdf, .svg or .png (default <trial>_<algorithm>.png)"),
     ] = None,
     store: Annotated[
-        Optional[Path],
+        Path | None,
         typer.Option("--store", help="start from the TAGP setting stored here (--param overrides single values)"),
     ] = None,
     data: DataOpt = None,

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -44,7 +44,7 @@ def list_(store: StoreOpt = Path(DEFAULT_STORE), json: JsonOpt = False) -> None:
 def show(
     algorithm: Annotated[str, typer.Argument(help="stored algorithm")],
     variant: VariantOpt = None,
-    version: Annotated[Optional[str], typer.Option("--version", help="algorithm version (default: current)")] = None,
+    version: Annotated[str | None, typer.Option("--version", help="algorithm version (default: current)")] = None,
     per_trial: Annotated[bool, typer.Option("--per-trial", help="also print the per-trial table")] = False,
     seed: SeedOpt = 0,
     bootstrap: BootstrapOpt = N_BOOTSTRAP,
@@ -61,7 +61,7 @@ def export(
     output: Annotated[Path, typer.Argument(help="file to write")],
     csv: Annotated[bool, typer.Option("--csv", help="write CSV")] = False,
     parquet: Annotated[bool, typer.Option("--parquet", help="write Parquet (needs pyarrow)")] = False,
-    algorithm: Annotated[Optional[str], typer.Option("--algorithm", help="only this algorithm")] = None,
+    algorithm: Annotated[str | None, typer.Option("--algorithm", help="only this algorithm")] = None,
     variant: VariantOpt = None,
     store: StoreOpt = Path(DEFAULT_STORE),
     json: JsonOpt = False,

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -19,7 +19,7 @@ from broadbench.store import DEFAULT_STORE, ResultsStore
 
 StoreOpt = Annotated[Path, typer.Option("--store", help="results database (SQLite); only missing cells are computed")]
 GridOpt = Annotated[
-    Optional[list[str]],
+    list[str] | None,
     typer.Option(
         "--grid",
         "-g",
@@ -29,7 +29,7 @@ GridOpt = Annotated[
 JobsOpt = Annotated[
     int, typer.Option("--jobs", "-j", help="processes for Python algorithms (Rust kernels use all cores)")
 ]
-SchedulerOpt = Annotated[Optional[str], typer.Option("--scheduler", help="run on a Dask cluster, tcp://HOST:PORT")]
+SchedulerOpt = Annotated[str | None, typer.Option("--scheduler", help="run on a Dask cluster, tcp://HOST:PORT")]
 SeedOpt = Annotated[int, typer.Option("--seed", help="seed of the bootstrap and the optimiser")]
 BootstrapOpt = Annotated[int, typer.Option("--bootstrap", help="bootstrap resamples for the TAGP 95% CI")]
 
@@ -63,9 +63,9 @@ def search_(
         bool, typer.Option("--optimize", help="continuous bounded search (scipy) instead of a grid")
     ] = False,
     refine: Annotated[bool, typer.Option("--refine", help="polish the grid optimum with a local optimiser")] = False,
-    budget: Annotated[Optional[int], typer.Option("--budget", help="settings --optimize/--refine may evaluate")] = None,
+    budget: Annotated[int | None, typer.Option("--budget", help="settings --optimize/--refine may evaluate")] = None,
     objective: Annotated[
-        Optional[Metric],
+        Metric | None,
         typer.Option("--objective", help="what --optimize/--refine minimise (default: total; inclination for 6D)"),
     ] = None,
     per_trial: Annotated[bool, typer.Option("--per-trial", help="also print the per-trial table")] = False,
@@ -98,7 +98,7 @@ def search_(
 
 def leaderboard_(
     algorithms: Annotated[
-        Optional[list[str]],
+        list[str] | None,
         typer.Argument(
             help="ALGO or ALGO@VARIANT (default: every built-in algorithm and every adapter whose library is installed)"
         ),

@@ -63,7 +63,7 @@ class Dataset:
         self._cache: dict[str, Trial] = {}
 
     @classmethod
-    def open(cls, root: str | Path | None = None) -> "Dataset":
+    def open(cls, root: str | Path | None = None) -> Dataset:
         root = resolve_data_dir(root)
         if not root.is_dir():
             raise DataError("dataset folder not found", where=str(root), hint=_FETCH_HINT)

@@ -13,10 +13,10 @@ import hashlib
 import os
 import urllib.error
 import urllib.request
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from importlib.resources import files
 from pathlib import Path
-from typing import Callable, Iterable
 
 from broadbench.errors import FetchError, IntegrityError
 

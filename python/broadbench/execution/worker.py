@@ -28,7 +28,7 @@ class TrialRef:
     trial: Trial | None = None
 
     @classmethod
-    def of(cls, trial: Trial) -> "TrialRef":
+    def of(cls, trial: Trial) -> TrialRef:
         return cls(
             trial.name,
             str(trial.path or ""),

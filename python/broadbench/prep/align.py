@@ -84,7 +84,7 @@ class AlignResult:
         return out
 
     @classmethod
-    def from_dict(cls, d: dict, where: str = "alignment") -> "AlignResult":
+    def from_dict(cls, d: dict, where: str = "alignment") -> AlignResult:
         try:
             return cls(
                 q_sensor_body=quat_normalize(np.asarray(d["q_sensor_body"], float).reshape(4)),

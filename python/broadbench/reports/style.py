@@ -8,8 +8,8 @@ Paul Tol's *muted* set as overflow when a report holds more than eight algorithm
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
-from typing import Iterable, Iterator
 
 import matplotlib
 

@@ -6,9 +6,9 @@ cross-validated TAGP, bootstrap CI, continuous optimisation, and paired comparis
 stored rows without recomputing.
 """
 
+from broadbench.search.engine import search, summary_from_store
 from broadbench.search.grid import default_values, parse_grid_item, resolve_grid
 from broadbench.search.summary import SearchSummary, best_common, bootstrap_tagp, summarize
-from broadbench.search.engine import search, summary_from_store
 
 __all__ = [
     "SearchSummary",

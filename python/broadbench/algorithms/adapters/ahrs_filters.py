@@ -18,8 +18,8 @@ Complementary (its inclination error grows to ~14° RMSE on trial 02, a slow rot
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
