@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 
+import click
 import typer
 from rich.text import Text
 
@@ -30,17 +31,28 @@ app = typer.Typer(
     add_completion=False,
 )
 _state = {"debug": False}
+# Usage errors (unknown command or option, bad value): click's own, and the copy of click that typer ≥ 0.22
+# vendors, whose exceptions derive from typer.TyperException instead.
+_USAGE_ERRORS: tuple[type[Exception], ...] = (click.ClickException,) + (
+    (typer.TyperException,) if hasattr(typer, "TyperException") else ()
+)
+
+
+def _print_version(value: bool) -> None:
+    # Eager, so it answers before the group asks for a command.
+    if value:
+        typer.echo(f"broadbench {__version__}")
+        raise typer.Exit()
 
 
 @app.callback()
 def _root(
     debug: bool = typer.Option(False, "--debug", help="show tracebacks instead of one-line errors"),
-    version: bool = typer.Option(False, "--version", help="print the version and exit"),
+    version: bool = typer.Option(
+        False, "--version", help="print the version and exit", is_eager=True, callback=_print_version
+    ),
 ) -> None:
     _state["debug"] = debug
-    if version:
-        typer.echo(f"broadbench {__version__}")
-        raise typer.Exit()
 
 
 app.add_typer(data_cmd.app, name="data")
@@ -74,13 +86,9 @@ def run(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         err_console.print("interrupted — results stored so far are kept; run the same command to resume")
         return 130
-    except Exception as e:  # click usage errors and friends
-        import click
-
-        if isinstance(e, click.ClickException):
-            e.show()
-            return e.exit_code
-        raise
+    except _USAGE_ERRORS as e:
+        e.show()
+        return e.exit_code
     return rc if isinstance(rc, int) else 0
 
 
