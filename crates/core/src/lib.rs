@@ -12,6 +12,7 @@ pub mod filters;
 pub mod grid;
 pub mod lanes;
 pub mod metrics;
+pub mod plugin;
 pub mod quat;
 pub mod simd;
 

@@ -11,6 +11,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 mod kalman;
+mod plugin;
 
 fn value_error(e: CoreError) -> PyErr {
     PyValueError::new_err(e.to_string())
@@ -316,5 +317,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(kalman::lig, m)?)?;
     m.add_function(wrap_pyfunction!(kalman::guo_grid, m)?)?;
     m.add_function(wrap_pyfunction!(kalman::lig_grid, m)?)?;
+    m.add_function(wrap_pyfunction!(plugin::plugin_grid, m)?)?;
+    m.add_function(wrap_pyfunction!(plugin::plugin_run, m)?)?;
+    m.add("PLUGIN_ABI_VERSION", broadbench_core::plugin::ABI_VERSION)?;
+    m.add("PLUGIN_MAX_PARAMS", broadbench_core::plugin::MAX_PARAMS)?;
     Ok(())
 }

@@ -33,8 +33,18 @@ def _ensure_entry_points() -> None:
         _BROKEN.update(load_entry_points(register))
 
 
-def get(name: str) -> Algorithm:
-    """A registered algorithm by name, or a plugin by ``module:attribute`` reference."""
+def get(name: str, *, load: bool = True) -> Algorithm:
+    """A registered algorithm by name, a plugin by ``module:attribute`` reference, or a C plugin by
+    path (``*.c``, ``*.cpp``, ``*.so``; see ``cplugin.py``). ``load=False`` (for names read from a
+    results store or a report) never compiles or loads a C plugin that is not loaded already."""
+    from broadbench.algorithms import cplugin
+
+    if cplugin.is_reference(name):
+        if load:
+            return register(cplugin.resolve(name))
+        if cplugin.canonical(name) in _REGISTRY:
+            return _REGISTRY[cplugin.canonical(name)]
+        raise SelectionError(f"C plugin '{name}' is not loaded (names from a store or report never load code)")
     if name in _REGISTRY:
         return _REGISTRY[name]
     if ":" in name:

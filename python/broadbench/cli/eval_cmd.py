@@ -8,7 +8,8 @@ from typing import Annotated
 import typer
 
 from broadbench import trials_note
-from broadbench.cli.options import DataOpt, JsonOpt, ParamOpt, TrialsOpt, VariantOpt, parse_params
+from broadbench.algorithms.cplugin import set_cflags
+from broadbench.cli.options import CflagsOpt, DataOpt, JsonOpt, ParamOpt, TrialsOpt, VariantOpt, parse_params
 from broadbench.cli.output import print_json, print_table
 from broadbench.data import Dataset
 from broadbench.errors import SelectionError
@@ -38,8 +39,10 @@ def eval_(
     data: DataOpt = None,
     trials: TrialsOpt = None,
     json: JsonOpt = False,
+    cflags: CflagsOpt = None,
 ) -> None:
     """RMSE (total, heading, inclination) per trial and the mean over trials."""
+    set_cflags(cflags)
     if not algorithms and estimates is None:
         raise SelectionError(
             "nothing to evaluate", hint="name an algorithm (e.g. `broadbench eval madgwick`) or give --estimates FILE"

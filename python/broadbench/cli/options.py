@@ -16,6 +16,10 @@ JsonOpt = Annotated[bool, typer.Option("--json", help="print one JSON document i
 TrialsOpt = Annotated[str | None, typer.Option("--trials", help="selection: names, numbers, 24-31, globs, group:NAME")]
 ParamOpt = Annotated[list[str] | None, typer.Option("--param", "-p", help="parameter NAME=VALUE (repeatable)")]
 VariantOpt = Annotated[str | None, typer.Option("--variant", help="algorithm variant")]
+CflagsOpt = Annotated[
+    str | None,
+    typer.Option("--cflags", help="compiler flags for C plugins (*.c/*.cpp; default: $BROADBENCH_CFLAGS, else -O2)"),
+]
 
 
 def parse_params(items: list[str] | None) -> dict[str, float]:

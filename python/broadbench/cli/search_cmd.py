@@ -8,7 +8,8 @@ from typing import Annotated
 import typer
 
 from broadbench import trials_note
-from broadbench.cli.options import DataOpt, JsonOpt, TrialsOpt, VariantOpt
+from broadbench.algorithms.cplugin import set_cflags
+from broadbench.cli.options import CflagsOpt, DataOpt, JsonOpt, TrialsOpt, VariantOpt
 from broadbench.cli.output import console, err_console, print_json, print_table
 from broadbench.data import Dataset
 from broadbench.metrics import METRICS, Metric
@@ -77,8 +78,10 @@ def search_(
     data: DataOpt = None,
     trials: TrialsOpt = None,
     json: JsonOpt = False,
+    cflags: CflagsOpt = None,
 ) -> None:
     """TAGP and ITOP by parameter search, with groups, cross-validated TAGP and a bootstrap CI."""
+    set_cflags(cflags)
     selected, options = selection(data, trials, store, jobs, scheduler, json)
     summary = search(
         selected,
@@ -126,8 +129,10 @@ def leaderboard_(
     data: DataOpt = None,
     trials: TrialsOpt = None,
     json: JsonOpt = False,
+    cflags: CflagsOpt = None,
 ) -> None:
     """Every algorithm over its default grid: TAGP, ITOP, CV TAGP and CI, and TAGP per group."""
+    set_cflags(cflags)
     selected, options = selection(data, trials, store, jobs, scheduler, json)
     board = leaderboard(
         selected,

@@ -61,7 +61,7 @@ def _display_label(algorithm: str, variant: str) -> str:
     from broadbench.algorithms import get
 
     try:
-        single = len(get(algorithm).variants) == 1
+        single = len(get(algorithm, load=False).variants) == 1
     except SelectionError:  # not installed here
         single = variant in ("default", "")
     return algorithm if single else f"{algorithm}@{variant}"

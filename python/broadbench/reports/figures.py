@@ -84,7 +84,7 @@ def _param_spec(algorithm: str, name: str):
     from broadbench.errors import SelectionError
 
     try:
-        return get(algorithm).param(name)
+        return get(algorithm, load=False).param(name)
     except SelectionError:  # results of an algorithm not installed here still plot, without unit or scale
         return None
 

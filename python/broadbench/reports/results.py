@@ -31,7 +31,7 @@ def _heading_meaningless(algorithm: str, variant: str) -> bool:
     from broadbench.errors import SelectionError
 
     try:
-        return get(algorithm).heading_meaningless(variant)
+        return get(algorithm, load=False).heading_meaningless(variant)
     except SelectionError:  # not installed here: nothing says its heading is meaningless
         return False
 

@@ -425,7 +425,7 @@ def _registered(algorithm: str):
     from broadbench.algorithms import get
 
     try:
-        return get(algorithm)
+        return get(algorithm, load=False)
     except SelectionError:  # results of a plugin that is not installed here still load
         return None
 
