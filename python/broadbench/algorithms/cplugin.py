@@ -30,6 +30,7 @@ The version results are stored under is ``c<ABI>-<key>``: the source hash with c
 from __future__ import annotations
 
 import ctypes
+import faulthandler
 import hashlib
 import os
 import pickle
@@ -345,6 +346,8 @@ def _isolated(name: str, fn, *args):
         pid = os.fork()
     if pid == 0:
         os.close(read_fd)
+        # The crash is reported by the parent, in one line: no Python fault dump from the child.
+        faulthandler.disable()
         code = 0
         try:
             try:
