@@ -133,6 +133,36 @@ def _cross_validated(values: np.ndarray, ok: np.ndarray, folds: list[list[int]])
     return (float(np.mean(scores)) if scores else float("nan")), n_failed
 
 
+def bootstrap_weights(n_trials: int, n: int = N_BOOTSTRAP, seed: int = 0) -> np.ndarray:
+    """(n, T) multiplicities of each trial in ``n`` resamples with replacement; the same ``seed`` gives
+    the same resamples, so the TAGP CI and the rank distribution of a ranking come from one bootstrap."""
+    rng = np.random.default_rng(seed)
+    weights = np.zeros((n, n_trials))
+    np.add.at(weights, (np.repeat(np.arange(n), n_trials), rng.integers(0, n_trials, size=n * n_trials)), 1.0)
+    return weights
+
+
+def resampled_tagp(
+    values: np.ndarray, ok: np.ndarray, weights: np.ndarray, report: np.ndarray | None = None
+) -> np.ndarray:
+    """(n,) TAGP of each resample: the common setting re-tuned on ``values`` (S, T) per resample, and
+    the resampled mean of ``report`` (default: ``values``) at that setting; NaN for a resample made
+    only of failed trials."""
+    n_failed = (~ok).sum(axis=1)
+    candidates = n_failed == n_failed.min()
+    w_ok = weights @ ok[candidates].astype(float).T  # (n, S')
+    with np.errstate(invalid="ignore", divide="ignore"):
+        means = (weights @ np.where(ok, values, 0.0)[candidates].T) / w_ok
+        finite = np.isfinite(means)
+        best = np.argmin(np.where(finite, means, np.inf), axis=1)
+        if report is None:
+            chosen = means[np.arange(len(best)), best]
+        else:
+            at = np.where(ok, report, 0.0)[candidates][best]  # (n, T) per resample at its setting
+            chosen = (weights * at).sum(axis=1) / w_ok[np.arange(len(best)), best]
+    return np.where(finite.any(axis=1), chosen, np.nan)
+
+
 def bootstrap_tagp(
     values: np.ndarray, ok: np.ndarray, n: int = N_BOOTSTRAP, seed: int = 0, level: float = 0.95
 ) -> tuple[float, float]:
@@ -140,17 +170,7 @@ def bootstrap_tagp(
     T = values.shape[1]
     if T == 0 or n <= 0:
         return float("nan"), float("nan")
-    rng = np.random.default_rng(seed)
-    weights = np.zeros((n, T))
-    np.add.at(weights, (np.repeat(np.arange(n), T), rng.integers(0, T, size=n * T)), 1.0)
-    n_failed = (~ok).sum(axis=1)
-    candidates = n_failed == n_failed.min()
-    v = np.where(ok, values, 0.0)[candidates]  # (S', T)
-    w_ok = ok[candidates].astype(float)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        means = (weights @ v.T) / (weights @ w_ok.T)  # (n, S')
-    finite = np.isfinite(means)  # a resample made only of failed trials has no mean
-    tagp = np.where(finite.any(axis=1), np.min(np.where(finite, means, np.inf), axis=1), np.nan)
+    tagp = resampled_tagp(values, ok, bootstrap_weights(T, n, seed))
     alpha = (1 - level) / 2
     lo, hi = np.nanquantile(tagp, [alpha, 1 - alpha])
     return float(lo), float(hi)
