@@ -154,7 +154,8 @@ def test_smallest_p_and_small_group_note():
     pair = r.pairs[0]
     assert pair.stats["wilcoxon_p"] == pytest.approx(2**-4)  # every difference of one sign: the exact minimum
     assert not pair.significant
-    assert any("smallest p" in n for n in r.notes)
+    assert any(n.startswith("too few trials") for n in r.notes)
+    assert r.to_json()["smallest_possible_p_holm"] == pytest.approx(2**-4)
 
 
 def test_resampled_tagp_matches_direct_loop():

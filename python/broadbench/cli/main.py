@@ -16,6 +16,7 @@ from broadbench.cli import (
     eval_cmd,
     prep_cmd,
     quality_cmd,
+    rank_cmd,
     report_cmd,
     results_cmd,
     search_cmd,
@@ -61,6 +62,7 @@ algorithms_cmd.register(app)
 search_cmd.register(app)
 results_cmd.register(app)
 compare_cmd.register(app)
+rank_cmd.register(app)
 report_cmd.register(app)
 quality_cmd.register()
 app.add_typer(prep_cmd.app, name="prep")

@@ -18,7 +18,8 @@ failures on that trial, and is counted), and the statistics are those of the ran
   means: how often it ranks 1st, 2nd, ..., and its 95 % rank interval.
 
 With n trials the two-sided exact Wilcoxon test cannot give a p below 2^(1−n) (every difference of
-one sign), so a group of five trials or fewer can never reach α = 0.05: the result says so.
+one sign), and after Holm's correction over m pairs not below m·2^(1−n): a group of five trials or fewer
+can never reach α = 0.05, nor, with 21 pairs (7 algorithms), one of nine. The result says so.
 """
 
 from __future__ import annotations
@@ -183,6 +184,7 @@ class Ranking:
             "pairs": [p.to_json() for p in self.pairs],
             "groups": self.groups,
             "smallest_possible_p": smallest_wilcoxon_p(len(self.trial_names)),
+            "smallest_possible_p_holm": min(1.0, len(self.pairs) * smallest_wilcoxon_p(len(self.trial_names))),
             "n_bootstrap": self.n_bootstrap,
             "per_trial_ranks": {
                 t: {label: float(self.ranks[i, j]) for label, i in index.items()}
@@ -240,10 +242,12 @@ def rank_algorithms(
     )
     significant = {frozenset((p.a, p.b)): p.significant for p in pairs}
     ranking.groups = not_significant_groups(ranking.order, significant)
+    n_pairs = len(pairs)
     smallest = smallest_wilcoxon_p(len(trial_names))
-    if len(labels) > 1 and smallest >= alpha:
+    if n_pairs and min(1.0, n_pairs * smallest) >= alpha:
         ranking.notes.append(
-            f"{len(trial_names)} trials: the smallest p the Wilcoxon test can give is {smallest:.3g} ≥ α = {alpha:g}, "
+            f"too few trials: with {len(trial_names)} the smallest Wilcoxon p is {smallest:.3g}, "
+            f"{min(1.0, n_pairs * smallest):.3g} after Holm over {n_pairs} pairs (≥ α = {alpha:g}), "
             "so no difference can be significant here"
         )
     if int(ranking.n_failed.sum()):
@@ -406,3 +410,31 @@ def rank_study(
             # Each group ranks on its own trials; its bootstrap is left out (the CI of a 2-trial mean says little).
             by_group[g] = _ranking(main, members, metric, at, alpha, None)
     return RankStudy(overall, six_d, by_group, sizes, excluded, n_trials_total)
+
+
+def entries_from_store(store, targets: list[str] | None = None) -> list[RankEntry]:
+    """Every stored setting × trial of each ``ALGO`` / ``ALGO@VARIANT`` (default: all the store holds)."""
+    from broadbench.algorithms import get
+    from broadbench.errors import SelectionError
+    from broadbench.search.leaderboard import parse_target
+
+    if targets:
+        wanted = [parse_target(t) for t in targets]
+    else:
+        wanted = list(dict.fromkeys((e.algorithm, e.variant) for e in store.entries()))
+        if not wanted:
+            raise SelectionError(
+                f"the results store {store.path} is empty", hint="run `broadbench leaderboard` or `search` first"
+            )
+    entries = []
+    for name, variant in wanted:
+        grid = store.load(name, variant)
+        try:
+            algo = get(grid.algorithm)
+            six_d, single = algo.heading_meaningless(grid.variant), len(algo.variants) == 1
+        except SelectionError:  # not installed here: nothing says its heading is meaningless
+            six_d, single = False, grid.variant in ("", "default")
+        entries.append(RankEntry(grid.algorithm if single else f"{grid.algorithm}@{grid.variant}", grid, six_d))
+    if len({e.label for e in entries}) < len(entries):
+        raise SelectionError("an algorithm is named twice", hint="name each ALGO@VARIANT once")
+    return entries
