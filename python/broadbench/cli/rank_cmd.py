@@ -61,7 +61,7 @@ def rank_(
         metric=metric,
         at=at,
         alpha=alpha,
-        groups=db.groups() or None,
+        group_names=[g.name for g in db.groups()] or None,
         n_bootstrap=bootstrap,
         seed=seed,
         n_trials_total=db.n_trials_total(),

@@ -19,6 +19,7 @@ from matplotlib.figure import Figure
 from broadbench import __version__, trials_note
 from broadbench.errors import BroadbenchError, DataError, SelectionError
 from broadbench.reports import figures as F
+from broadbench.reports import ranking
 from broadbench.reports.html import FigureBlock, render_html
 from broadbench.reports.results import AlgorithmResult, _heading_meaningless, common_trial_count
 from broadbench.reports.style import Palette, figure_style
@@ -143,8 +144,11 @@ def build_report_from_results(
     command: str | None = None,
     source: str = "",
     formats: tuple[str, ...] = FORMATS,
+    seed: int = 0,
+    n_bootstrap: int = N_BOOTSTRAP,
 ) -> Report:
-    """Writes figures (``figures/``), tables (``tables/``) and ``report.html`` for these results."""
+    """Writes figures (``figures/``), tables (``tables/``) and ``report.html`` for these results;
+    ``seed``/``n_bootstrap`` draw the rank distribution from the same resamples as the TAGP CI."""
     if not results:
         raise SelectionError("no results to report", hint="run `broadbench search ALGO` first")
     bad = [f for f in formats if f not in FORMATS]
@@ -253,6 +257,32 @@ def build_report_from_results(
         "(or groups) and scores the held-out ones. Whiskers: bootstrap 95 % CI of TAGP over trials." + left_out,
         F.figure_generalization(compared, palette),
     )
+    study = ranking.study_of(results, seed=seed, n_bootstrap=n_bootstrap)
+    if study is not None and study.overall is not None:
+        add(
+            "ranking_cd",
+            "Critical-difference diagram — which differences hold beyond chance",
+            "Mean rank over trials of each algorithm's total RMSE at its TAGP setting (1 = best); a bar joins "
+            f"algorithms whose pairwise differences are not significant (Wilcoxon signed-rank, Holm-corrected over "
+            f"all pairs, α = {study.overall.alpha:g}).",
+            ranking.figure_critical_difference(study.overall, palette, total),
+        )
+        if study.overall.rank_counts is not None:
+            add(
+                "ranking_distribution",
+                "Rank distribution — would the order hold on other trials?",
+                "How often each algorithm takes each rank when the trials are resampled with replacement and every "
+                "setting is re-tuned per resample (the resamples of the TAGP CI); line: 95 % rank interval.",
+                ranking.figure_rank_distribution(study.overall, palette, total),
+            )
+        if study.groups:
+            add(
+                "ranking_groups",
+                "Mean rank per trial group",
+                "Mean rank of each algorithm on the trials of each group of trials.json, at its overall TAGP "
+                "setting; † marks groups too small for any pairwise difference to reach α.",
+                ranking.figure_group_ranks(study),
+            )
     trial_names = sorted({t for r in results if r.grid is not None for t in r.grid.trial_names})
     try:
         stats, n_total = _dataset_stats(data, trial_names)
@@ -268,7 +298,13 @@ def build_report_from_results(
             )
         else:
             report.skipped.append("Figure 4: none of the reported trials is present in the dataset folder.")
-    tables = [leaderboard_table(results), group_table(results), trial_table(results)]
+    tables = [leaderboard_table(results, study.overall if study else None), group_table(results), trial_table(results)]
+    if study is not None and study.overall is not None:
+        tables.append(ranking.rank_table(study.overall, total, "Ranking statistics"))
+        if study.six_d is not None:
+            tables.append(ranking.rank_table(study.six_d, total, "Ranking statistics of the 6D variants (inclination)"))
+        if study.groups:
+            tables.append(ranking.group_rank_table(study))
     for t in tables:
         report.tables[t.stem] = []
         for suffix, render in TABLE_FORMATS.items():
@@ -338,4 +374,6 @@ def build_report(
         command=command,
         source=str(store.path),
         formats=formats,
+        seed=seed,
+        n_bootstrap=n_bootstrap,
     )

@@ -17,6 +17,7 @@ import numpy as np
 from broadbench import trials_note
 from broadbench.metrics import METRICS
 from broadbench.reports.results import AlgorithmResult, common_trial_count, format_params
+from broadbench.search.ranking import Ranking
 
 
 @dataclass(frozen=True)
@@ -158,9 +159,27 @@ def _latex(text: str) -> str:
 # The three tables -------------------------------------------------------------------------------------------
 
 
-def leaderboard_table(results: list[AlgorithmResult]) -> Table:
-    """One row per algorithm, best TAGP first."""
+def leaderboard_table(results: list[AlgorithmResult], ranking: Ranking | None = None) -> Table:
+    """One row per algorithm, best TAGP first; with a :class:`~broadbench.search.ranking.Ranking` of the
+    same results, also each one's bootstrap rank interval and whether it is statistically tied with the
+    leader (not significantly different from the best mean rank)."""
     ordered = sorted(results, key=lambda r: (np.nan_to_num(r.tagp.total, nan=np.inf), r.label))
+    tied = ranking.tied_with_leader() if ranking is not None else set()
+    intervals = (
+        dict(zip(ranking.labels, ranking.rank_interval, strict=True))
+        if ranking is not None and ranking.rank_interval is not None
+        else {}
+    )
+
+    def rank_cells(r: AlgorithmResult) -> list:
+        if ranking is None:
+            return []
+        interval = intervals.get(r.label)
+        return [
+            Interval(*map(float, interval)) if interval is not None else None,
+            ("yes" if r.label in tied else "no") if r.label in ranking.labels else "—",
+        ]
+
     rows = [
         [
             r.algorithm,
@@ -173,6 +192,7 @@ def leaderboard_table(results: list[AlgorithmResult]) -> Table:
             r.cv_loto,
             r.cv_logo,
             Interval(*r.ci95),
+            *rank_cells(r),
         ]
         for r in ordered
     ]
@@ -190,11 +210,19 @@ def leaderboard_table(results: list[AlgorithmResult]) -> Table:
             "CV TAGP LOTO [°]",
             "CV TAGP LOGO [°]",
             "TAGP 95 % CI [°]",
+            *(["rank (95 % interval)", "tied with leader"] if ranking is not None else []),
         ],
         rows,
         note=f"Mean over {trials_note(n, total)}. CV TAGP: the setting tuned on the other trials "
         "(LOTO: leave one trial out; LOGO: leave one group out) scored on the held-out ones. "
-        "CI: percentile bootstrap over trials." + _six_d_note(results),
+        "CI: percentile bootstrap over trials."
+        + (
+            " Rank interval: bootstrap over trials, settings re-tuned; tied with leader: not significantly "
+            f"different from the best mean rank (Wilcoxon, Holm, α = {ranking.alpha:g})."
+            if ranking is not None
+            else ""
+        )
+        + _six_d_note(results),
         stem="leaderboard",
     )
 

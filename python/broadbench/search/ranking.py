@@ -29,7 +29,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from broadbench import N_TRIALS_TOTAL
-from broadbench.data.dataset import Group
 from broadbench.evaluation import GridResult
 from broadbench.metrics import METRICS, Metric
 from broadbench.search.compare import paired_stats
@@ -375,12 +374,13 @@ def rank_study(
     metric: Metric | str = Metric.TOTAL,
     at: str = "tagp",
     alpha: float = 0.05,
-    groups: list[Group] | None = None,
+    group_names: list[str] | None = None,
     n_bootstrap: int = N_BOOTSTRAP,
     seed: int = 0,
     n_trials_total: int = N_TRIALS_TOTAL,
 ) -> RankStudy:
-    """Ranks the entries on the trials they all hold (of ``trial_names``, default all), then within each group.
+    """Ranks the entries on the trials they all hold (of ``trial_names``, default all), then within each
+    group of ``group_names`` (default: every group the trials belong to, by name).
 
     6D entries join the main ranking when it is on the inclination; otherwise they are ranked among
     themselves on the inclination. The rank distribution uses ``n_bootstrap`` resamples drawn as for
@@ -401,7 +401,7 @@ def rank_study(
     overall = _ranking(main, names, metric, at, alpha, weights) if main else None
     six_d = _ranking(six, names, Metric.INCLINATION, at, alpha, weights) if six else None
     trial_groups = entries[0].grid.trial_groups
-    group_list = [g.name for g in groups] if groups else sorted({g for gs in trial_groups.values() for g in gs})
+    group_list = group_names or sorted({g for gs in trial_groups.values() for g in gs})
     by_group, sizes = {}, {}
     for g in group_list:
         members = [n for n in names if g in trial_groups.get(n, ())]
