@@ -39,12 +39,15 @@ def test_every_figure_and_table_is_written_in_every_format(report):
         "fig10_tagp",
         "generalization",
         "fig04_dataset",
+        "ranking_cd",
+        "ranking_distribution",
+        "ranking_groups",
     }
     for paths in report.figures.values():
         assert sorted(p.suffix for p in paths) == [".pdf", ".png", ".svg"]
         for p in paths:
             assert p.read_bytes()[:5].startswith(MAGIC[p.suffix[1:]])
-    assert set(report.tables) == {"leaderboard", "groups", "trials"}
+    assert set(report.tables) == {"leaderboard", "groups", "trials", "ranking", "ranking_groups"}
     for paths in report.tables.values():
         assert sorted(p.suffix for p in paths) == [".csv", ".md", ".tex"]
     # Baselines have no parameter: no Figure 8 for them, and nothing to apologise for either.
