@@ -39,7 +39,7 @@ STEP_TRIAL = "02_undisturbed_slow_rotation_B"
 def settings_for(name: str, n: int) -> list[dict]:
     if name == "madgwick":
         return [{"beta": b} for b in np.linspace(0.01, 0.3, n)]
-    return [{"Kp": kp, "Ki": ki} for kp, ki in zip(np.linspace(0.02, 2.0, n), np.linspace(0.0, 0.004, n))]
+    return [{"Kp": kp, "Ki": ki} for kp, ki in zip(np.linspace(0.02, 2.0, n), np.linspace(0.0, 0.004, n), strict=True)]
 
 
 def timed(fn) -> tuple[float, float]:

@@ -52,7 +52,7 @@ def summary_of(grid: GridResult, n_total: int = 39) -> dict:
     itop = np.array([grid.rmse_deg[per_trial_best[t], t] for t in range(len(grid.trial_names))])
 
     def block(values):
-        return dict(zip(keys, map(float, values)))
+        return dict(zip(keys, map(float, values), strict=True))
 
     groups = {}
     for g, members in GROUPS.items():

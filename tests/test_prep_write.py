@@ -39,7 +39,7 @@ def test_written_dataset_loads_like_broad(dataset, tmp_path):
     assert [e.name for e in ours.present] == [t.name for t in trials]
     assert {g.name for g in ours.groups} >= set(trials[1].groups)
     assert [e.name for e in ours.select("group:fast")] == [trials[1].name]
-    for t, r in zip(trials, records):
+    for t, r in zip(trials, records, strict=True):
         entry = ours.entry(t.name)
         assert sorted(entry.files) == ["hdf5", "mat"]
         for path in entry.files.values():

@@ -137,7 +137,7 @@ def test_group_bars_are_the_tagp_values_and_dots_the_per_trial_optima(results, p
     for j, r in enumerate(results):
         widths = [b.get_width() for b in drawn[j * len(names) : (j + 1) * len(names)]]
         expected = [r.summary["groups"][g]["tagp"][metric.key] for g in names]
-        for w, e in zip(widths, expected):
+        for w, e in zip(widths, expected, strict=True):
             assert (np.isnan(w) and e is None) or w == pytest.approx(e, rel=1e-12)
     dots = [l for l in ax.get_lines() if l.get_marker() == "o"]
     itop = [r.summary["groups"][g]["itop"][metric.key] for r in results for g in names]
@@ -206,7 +206,7 @@ def test_generalization_shows_tagp_its_ci_and_both_cross_validations(results, pa
     ordered = sorted(results, key=lambda r: r.tagp.total)
     whiskers = [c for c in ax.collections if c.__class__.__name__ == "LineCollection"]
     assert len(whiskers) == len(ordered)
-    for r, w in zip(ordered, whiskers):
+    for r, w in zip(ordered, whiskers, strict=True):
         (_, lo), (_, hi) = w.get_segments()[0]
         assert (lo, hi) == pytest.approx(r.ci95, rel=1e-12)
     squares = [l.get_ydata()[0] for l in ax.get_lines() if l.get_marker() == "s"]
@@ -251,7 +251,7 @@ def test_trial_error_figure_shades_the_motion_phases_and_reports_the_kernel_rmse
     fig = F.figure_trial_errors(trial02, angles, "triad", {}, "#E69F00")
     rmse = trial_rmse(q, trial02.opt_quat, trial02.movement)  # the Rust kernel; the figure computes in NumPy
     spans = runs(trial02.movement)
-    for ax, metric in zip(fig.axes, METRICS):
+    for ax, metric in zip(fig.axes, METRICS, strict=True):
         shaded = [p for p in ax.patches if p.get_facecolor()[:3] == pytest.approx(_rgb("#E8E8E8"))]
         assert len(shaded) == len(spans)
         text = " ".join(t.get_text() for t in ax.texts)
@@ -300,7 +300,7 @@ def test_leaderboard_in_every_format(results):
     rows = list(csv.reader(io.StringIO(table.to_csv())))
     header, body = rows[0], rows[1:]
     assert header[-2:] == ["TAGP 95 % CI [°] lo", "TAGP 95 % CI [°] hi"]
-    for r, row in zip(ordered, body):
+    for r, row in zip(ordered, body, strict=True):
         assert float(row[header.index("TAGP total [°]")]) == r.tagp.total  # CSV keeps full precision
         assert float(row[header.index("ITOP total [°]")]) == r.itop.total
         assert (float(row[-2]), float(row[-1])) == r.ci95
@@ -400,8 +400,8 @@ def test_tables_survive_any_text_and_number(rows):
     assert all(len(re.split(r"(?<!\\)\|", l)) == 5 for l in md)
     parsed = list(csv.reader(io.StringIO(table.to_csv())))[1:]
     assert [r[0] for r in parsed] == [r[0] for r in rows]
-    for got, (_, a, b) in zip(parsed, rows):
-        for text, value in zip(got[1:], (a, b)):
+    for got, (_, a, b) in zip(parsed, rows, strict=True):
+        for text, value in zip(got[1:], (a, b), strict=True):
             assert (text == "" and np.isnan(value)) or float(text) == value
     body = table.to_latex().split(r"\midrule")[1].split(r"\bottomrule")[0].strip().splitlines()
     assert all(len(re.findall(r"(?<!\\)&", l)) == 2 for l in body)
@@ -418,7 +418,7 @@ def test_three_parameters_give_one_profile_panel_each():
     mean = grid.rmse_deg.mean(axis=1)
     ax = F.plot_parameter_profile(new_axes(), r, "sigma_mag", "#000000")
     total = [l for l in ax.get_lines() if l.get_label() == "total"][0]
-    for x, y in zip(total.get_xdata(), total.get_ydata()):
+    for x, y in zip(total.get_xdata(), total.get_ydata(), strict=True):
         expected = min(mean[s, 0] for s, setting in enumerate(grid.settings) if setting["sigma_mag"] == x)
         assert y == pytest.approx(expected, rel=1e-12)
     assert ax.get_xscale() == "log"  # guo's noise parameters are searched in log space
@@ -429,7 +429,7 @@ def test_three_parameters_give_one_profile_panel_each():
 def test_parameter_map_of_scattered_settings_colours_each_point():
     """Settings from an optimiser form no grid: each is a coloured point, its colour its mean total RMSE."""
     rng = np.random.default_rng(3)
-    settings = [{"Kp": float(a), "Ki": float(b)} for a, b in zip(rng.uniform(0.1, 2, 25), rng.uniform(0, 0.004, 25))]
+    settings = [{"Kp": float(a), "Ki": float(b)} for a, b in zip(rng.uniform(0.1, 2, 25), rng.uniform(0, 0.004, 25), strict=True)]
     grid = bowl_grid("mahony", settings, {"Kp": 0.7, "Ki": 0.0012})
     r = AlgorithmResult(summary_of(grid), grid)
     ax = F.plot_parameter_map(new_axes(), r)

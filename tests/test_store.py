@@ -133,7 +133,7 @@ def test_put_block_writes_the_rows_put_writes(tmp_path):
     cells.put(
         [
             Cell("offset", "default", "1", s, t[0], t[1], r, st, rs, rt)
-            for (s, t), r, st, rs, rt in zip(pairs, rmse, status, reason, runtime)
+            for (s, t), r, st, rs, rt in zip(pairs, rmse, status, reason, runtime, strict=True)
         ]
     )
     strip = lambda rows: [{k: v for k, v in r.items() if k != "created_at"} for r in rows]  # noqa: E731

@@ -194,7 +194,7 @@ class GridResult:
         if self.status is None:
             ok = np.isfinite(self.rmse_deg).all(axis=2)
             self.status = np.where(ok, OK, FAILED).astype(object)
-            for s, t in zip(*np.nonzero(~ok)):
+            for s, t in zip(*np.nonzero(~ok), strict=True):
                 self.reasons.setdefault((int(s), int(t)), "RMSE is NaN/Inf")
         self.status = np.asarray(self.status, dtype=object)
         if self.runtime_s is None:
@@ -220,7 +220,7 @@ class GridResult:
                 "status": str(self.status[s, t]),
                 "reason": self.reasons.get((s, t), ""),
             }
-            for s, t in zip(*(a.tolist() for a in np.nonzero(~self.ok)))
+            for s, t in zip(*(a.tolist() for a in np.nonzero(~self.ok)), strict=True)
         ]
 
 
@@ -231,7 +231,7 @@ def expand_grid(grid: dict[str, list[float]] | list[dict[str, float]]) -> list[d
     import itertools
 
     names = list(grid)
-    return [dict(zip(names, map(float, combo))) for combo in itertools.product(*(grid[n] for n in names))]
+    return [dict(zip(names, map(float, combo), strict=True)) for combo in itertools.product(*(grid[n] for n in names))]
 
 
 def _reason(e: BaseException) -> str:
@@ -275,7 +275,7 @@ def _kernel_block(algo, variant: str, trials: list[Trial], settings: list[dict])
     rmse = np.rad2deg(rmse)
     bad = ~np.isfinite(rmse).all(axis=2) & (status == OK)
     status[bad] = FAILED
-    reasons.update({(int(s), int(t)): "grid kernel returned NaN/Inf" for s, t in zip(*np.nonzero(bad))})
+    reasons.update({(int(s), int(t)): "grid kernel returned NaN/Inf" for s, t in zip(*np.nonzero(bad), strict=True)})
     return rmse, status, reasons
 
 

@@ -36,7 +36,7 @@ def runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """``[start, stop)`` index pairs of the True runs of a boolean array."""
     m = np.concatenate([[False], np.asarray(mask, bool), [False]])
     edges = np.flatnonzero(np.diff(m.astype(np.int8)))
-    return list(zip(edges[::2].tolist(), edges[1::2].tolist()))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
 
 
 GRAVITY = 9.81
@@ -145,7 +145,7 @@ def omc_spike_steps(opt_quat: np.ndarray, gyr: np.ndarray, rate: float, spike_de
 def _events(indices: np.ndarray, merge: int) -> list[int]:
     if len(indices) == 0:
         return []
-    starts = [int(indices[0])] + [int(b) for a, b in zip(indices[:-1], indices[1:]) if b - a > merge]
+    starts = [int(indices[0])] + [int(b) for a, b in zip(indices[:-1], indices[1:], strict=True) if b - a > merge]
     return starts
 
 

@@ -80,7 +80,7 @@ def _fill(grid: GridResult, rows: list[int], cols: list[int], result: ChunkResul
     grid.rmse_deg[cells] = np.where((status == OK)[..., None], rmse, np.nan)
     grid.status[cells] = status
     grid.runtime_s[cells] = np.asarray(result.runtime_s, dtype=float).reshape(shape)
-    for cell, st, reason in zip(itertools.product(rows, cols), result.status, result.reason):
+    for cell, st, reason in zip(itertools.product(rows, cols), result.status, result.reason, strict=True):
         if st == OK:
             grid.reasons.pop(cell, None)
         else:

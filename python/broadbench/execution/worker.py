@@ -94,7 +94,7 @@ def run_chunk(chunk: Chunk, trials: list[Trial] | None = None) -> ChunkResult:
     grid = evaluate_grid(loaded, chunk.algorithm, [dict(s) for s in chunk.settings], chunk.variant)
     status = grid.status.copy()
     reasons = dict(grid.reasons)
-    for j, (ref, trial) in enumerate(zip(chunk.trials, loaded)):
+    for j, (ref, trial) in enumerate(zip(chunk.trials, loaded, strict=True)):
         if trial.file_hash != ref.file_hash:  # the file changed under a running sweep: its scores belong to no key
             status[:, j] = FAILED
             reasons.update(

@@ -108,7 +108,7 @@ def _read_fields(path: Path, names: tuple[str, ...]) -> tuple[dict[str, np.ndarr
     if not (np.isfinite(rate) and rate > 0):
         raise DataError(f"sampling_rate is {rate}, expected a positive rate in Hz", where=str(path))
     out = {}
-    for n, width in zip(names, [4 if n == "opt_quat" else 3 for n in names]):
+    for n, width in zip(names, [4 if n == "opt_quat" else 3 for n in names], strict=True):
         a = np.asarray(raw[n], float)
         if a.ndim != 2 or a.shape[1] != width:
             raise DataError(f"field '{n}' has shape {a.shape}, expected (N, {width})", where=str(path), hint=_RAW_HINT)

@@ -282,7 +282,7 @@ def _figure_profiles(result: AlgorithmResult, color: str) -> Figure:
     rows = -(-len(names) // cols)
     fig = Figure(figsize=(DOUBLE_COLUMN_IN, 0.8 + 1.9 * rows))
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
-    for ax, name in zip(axes, names):
+    for ax, name in zip(axes, names, strict=False):  # the last row can have spare axes, hidden below
         plot_parameter_profile(ax, result, name, color)
     for ax in axes[len(names) :]:
         ax.set_visible(False)
@@ -335,7 +335,7 @@ def plot_group_errors(
     ax.set_yticks(positions)
     if show_labels:
         ax.set_yticklabels([_group_label(g, counts[g]) for g in names])
-        for tick, g in zip(ax.get_yticklabels(), names):
+        for tick, g in zip(ax.get_yticklabels(), names, strict=True):
             if counts[g] == 0:
                 tick.set_color("#999999")
     # An explicit range, not invert_yaxis(): that toggles, and the panels share their y axis.
@@ -382,7 +382,7 @@ def figure_groups(
     with figure_style():
         fig = Figure(figsize=(DOUBLE_COLUMN_IN, 1.2 + 0.09 * n_groups * max(2, len(results))))
         axes = fig.subplots(1, 3 + (pair is not None), sharey=True)
-        for k, (ax, metric) in enumerate(zip(axes, METRICS)):
+        for k, (ax, metric) in enumerate(zip(axes, METRICS, strict=False)):  # a 4th axis is the pair panel
             plot_group_errors(ax, results, metric, palette, show_labels=k == 0)
         handles = [Patch(color=palette[r.label], label=f"{r.label} at TAGP") for r in results]
         handles.append(
@@ -630,7 +630,7 @@ def _label_points(ax: Axes, points: list[tuple[float, float, str]]) -> None:
     markers = [ax.transData.transform((x, y)) * to_pt for x, y, _ in points]
     labels: list[np.ndarray] = []
     spots = ((3, 2), (3, -7), (-10, 2), (-10, -7), (3, 7), (-10, 7), (3, -12))
-    for (x, y, text), own in zip(points, markers):
+    for (x, y, text), own in zip(points, markers, strict=True):
         for dx, dy in spots:
             centre = own + (dx + 3.5, dy + 2)  # a two-digit label is ~7 × 4 pt
             clear_of_markers = all(
@@ -693,7 +693,7 @@ def figure_trial_errors(
     with figure_style():
         fig = Figure(figsize=(DOUBLE_COLUMN_IN, 4.2))
         axes = fig.subplots(3, 1, sharex=True)
-        for k, (ax, metric) in enumerate(zip(axes, METRICS)):
+        for k, (ax, metric) in enumerate(zip(axes, METRICS, strict=True)):
             meaningless = six_d and metric is not Metric.INCLINATION
             plot_error_timeseries(
                 ax, time_s, degrees[:, k], trial.movement, trial.rate, metric, NEUTRAL if meaningless else color

@@ -92,10 +92,10 @@ class Table:
     def to_html(self) -> str:
         text = [all(isinstance(r[i], str) for r in self.rows) for i in range(len(self.columns))]
         head = "".join(
-            ('<th class="text">' if t else "<th>") + f"{html.escape(c)}</th>" for c, t in zip(self.columns, text)
+            ('<th class="text">' if t else "<th>") + f"{html.escape(c)}</th>" for c, t in zip(self.columns, text, strict=True)
         )
         body = "".join(
-            "<tr>" + "".join(_td(c, self.digits, t) for c, t in zip(row, text)) + "</tr>" for row in self.rows
+            "<tr>" + "".join(_td(c, self.digits, t) for c, t in zip(row, text, strict=True)) + "</tr>" for row in self.rows
         )
         caption = f"<caption>{html.escape(self.title)}</caption>"
         foot = f'<p class="note">{html.escape(self.note)}</p>' if self.note else ""

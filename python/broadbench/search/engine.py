@@ -191,7 +191,7 @@ class _Box:
 
     def value(self, u) -> dict[str, float]:
         out = {}
-        for n, lo, hi, lg, x in zip(self.names, self.lo, self.hi, self.log, np.clip(u, 0, 1)):
+        for n, lo, hi, lg, x in zip(self.names, self.lo, self.hi, self.log, np.clip(u, 0, 1), strict=True):
             v = math.exp(math.log(lo) + x * (math.log(hi) - math.log(lo))) if lg else lo + x * (hi - lo)
             out[n] = float(f"{min(max(v, lo), hi):.8g}")  # 8 digits: readable keys, far below any RMSE effect
         return out
@@ -204,7 +204,7 @@ class _Box:
                 else (setting[n] - lo) / (hi - lo)
                 if hi > lo
                 else 0.0
-                for n, lo, hi, lg in zip(self.names, self.lo, self.hi, self.log)
+                for n, lo, hi, lg in zip(self.names, self.lo, self.hi, self.log, strict=True)
             ]
         )
 
@@ -280,8 +280,8 @@ def _optimize(
         "budget": budget,
         "seed": seed,
         "n_evaluated": len(trace),
-        "bounds": {n: [lo, hi] for n, lo, hi in zip(box.names, box.lo, box.hi)},
-        "log_scaled": [n for n, lg in zip(box.names, box.log) if lg],
+        "bounds": {n: [lo, hi] for n, lo, hi in zip(box.names, box.lo, box.hi, strict=True)},
+        "log_scaled": [n for n, lg in zip(box.names, box.log, strict=True) if lg],
     }
 
 
@@ -309,7 +309,7 @@ def _refine(runner: _Runner, algo: Algorithm, grid: dict[str, list[float]], budg
         "budget": budget,
         "start": start,
         "n_evaluated": len(trace),
-        "bounds": {n: [lo, hi] for n, lo, hi in zip(box.names, box.lo, box.hi)},
+        "bounds": {n: [lo, hi] for n, lo, hi in zip(box.names, box.lo, box.hi, strict=True)},
     }
 
 

@@ -86,7 +86,7 @@ def _f(x) -> float | None:
 
 
 def _three(values) -> dict:
-    return {m.key: _f(v) for m, v in zip(METRICS, values)}
+    return {m.key: _f(v) for m, v in zip(METRICS, values, strict=True)}
 
 
 def _nanmean(a: np.ndarray, axis: int) -> np.ndarray:

@@ -197,7 +197,7 @@ class ResultsStore:
         pairs = ((k, t) for k in keys for t in trials)
         rows = [
             (algorithm, variant, version, k, t[0], t[1], v[0], v[1], v[2], st, rs, v[3], now)
-            for (k, t), v, st, rs in zip(pairs, values.tolist(), status, reason)
+            for (k, t), v, st, rs in zip(pairs, values.tolist(), status, reason, strict=True)
         ]
         if rows:
             db = self._conn()
@@ -249,7 +249,7 @@ class ResultsStore:
             rmse[ii, jj], runtime[ii, jj] = values[:, :3], values[:, 3]
             status[ii, jj] = np.array([h[2][7] for h in hits], dtype=object)
             reasons.update(((i, j), row[8]) for i, j, row in hits if row[7] != OK)
-        for i, j in zip(*np.nonzero(status == MISSING)):
+        for i, j in zip(*np.nonzero(status == MISSING), strict=True):
             reasons[(int(i), int(j))] = "not evaluated yet"
         return GridResult(
             algorithm,
@@ -315,7 +315,7 @@ class ResultsStore:
             if variant:
                 sql, args = sql + " AND variant = ?", args + [variant]
         rows = self._conn().execute(sql + " ORDER BY algorithm, variant, version, params, trial", args).fetchall()
-        return [dict(zip(COLUMNS, r)) for r in rows]
+        return [dict(zip(COLUMNS, r, strict=True)) for r in rows]
 
     def export_csv(self, path: str | os.PathLike, algorithm: str | None = None, variant: str | None = None) -> int:
         rows = self.rows(algorithm, variant)

@@ -290,13 +290,11 @@ mod tests {
         }
     }
 
+    /// Gyroscope, accelerometer and magnetometer samples with the true orientations.
+    type Samples = (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<Quat>);
+
     /// A sensor turning at a constant rate with exact accelerometer/magnetometer readings.
-    fn rotating_trial(
-        n: usize,
-        rate: f64,
-        q_start: Quat,
-        w: [f64; 3],
-    ) -> (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<Quat>) {
+    fn rotating_trial(n: usize, rate: f64, q_start: Quat, w: [f64; 3]) -> Samples {
         let mut q = q_start;
         let (mut gyr, mut acc, mut mag, mut truth) = (vec![], vec![], vec![], vec![]);
         for _ in 0..n {

@@ -148,9 +148,9 @@ mod tests {
         let s = [[4.0, 1.0, 0.5], [1.0, 3.0, 0.2], [0.5, 0.2, 2.0]];
         let x = spd_solve(&s, &identity::<3>()).unwrap();
         let p = matmul(&s, &x);
-        for i in 0..3 {
-            for j in 0..3 {
-                assert!((p[i][j] - if i == j { 1.0 } else { 0.0 }).abs() < 1e-12);
+        for (i, row) in p.iter().enumerate() {
+            for (j, v) in row.iter().enumerate() {
+                assert!((v - if i == j { 1.0 } else { 0.0 }).abs() < 1e-12);
             }
         }
         assert!(spd_solve(&[[1.0, 2.0], [2.0, 1.0]], &identity::<2>()).is_none());

@@ -264,11 +264,10 @@ mod tests {
         assert!(got.iter().zip(&expected).all(|(a, b)| (a - b).abs() < 1e-14));
     }
 
-    fn turning(
-        n: usize,
-        rate: f64,
-        lin: impl Fn(usize) -> [f64; 3],
-    ) -> (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<Quat>) {
+    /// Gyroscope, accelerometer and magnetometer samples with the true orientations.
+    type Samples = (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<Quat>);
+
+    fn turning(n: usize, rate: f64, lin: impl Fn(usize) -> [f64; 3]) -> Samples {
         let w = [0.3, -0.2, 0.6];
         let mut q = from_rotvec(&[0.3, 0.1, -1.0]);
         let (mut gyr, mut acc, mut mag, mut truth) = (vec![], vec![], vec![], vec![]);

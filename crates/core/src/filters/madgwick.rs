@@ -254,9 +254,12 @@ mod tests {
     use crate::filters::{initial_orientation, run, Imu};
     use crate::quat::{conj, from_rotvec};
 
+    /// Gyroscope, accelerometer and magnetometer samples, the true orientations and the start orientation.
+    type Synthetic = (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<Quat>, Quat);
+
     /// Sensor turning about a tilted axis in a constant field: samples, the true orientation
     /// after each sample, and the orientation before the first (the filters' `q0`).
-    fn synthetic(n: usize, rate: f64) -> (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<Quat>, Quat) {
+    fn synthetic(n: usize, rate: f64) -> Synthetic {
         let w = [0.4, -0.3, 0.8];
         let start = from_rotvec(&[0.2, 0.1, 1.0]);
         let mut q = start;

@@ -201,8 +201,8 @@ mod tests {
             &mut out,
         )
         .unwrap();
-        for k in 0..3 {
-            assert!((f.state.integral[k] + bias[k]).abs() < 1e-6, "{:?}", f.state.integral);
+        for (integral, b) in f.state.integral.iter().zip(&bias) {
+            assert!((integral + b).abs() < 1e-6, "{:?}", f.state.integral);
         }
         let e = crate::metrics::error_angles(&out[n - 1], &q0);
         assert!(e[0] < 1e-5, "{e:?}");
