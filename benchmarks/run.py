@@ -60,7 +60,7 @@ def kernel_rates(trials, quick: bool) -> list[dict]:
     for name, variant in KERNELS:
         kernel = madgwick_grid if name == "madgwick" else mahony_grid
 
-        def run(isa, threads, n, repeat=1):
+        def run(isa, threads, n, repeat=1, kernel=kernel, variant=variant, name=name):
             """Best of `repeat` (time, CPUs busy): a difference of two times amplifies their noise."""
             runs = [
                 timed(lambda: kernel(trials, variant, settings_for(name, n), isa=isa, threads=threads))
@@ -152,7 +152,7 @@ def grid_walls(data_dir: str, quick: bool) -> tuple[list[dict], dict]:
                         "--json",
                     ]
                     start = time.perf_counter()
-                    proc = subprocess.run(cmd, capture_output=True, text=True)
+                    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
                     walls_e2e.append(time.perf_counter() - start)
             ok = proc.returncode == 0
             rows.append(

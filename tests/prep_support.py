@@ -40,7 +40,7 @@ class Unsynced:
 def unsync(trial: Trial, offset_s: float, drift_ppm: float, crop_s: float = 2.5) -> Unsynced:
     """IMU data from ``crop_s`` on; OMC at 120 Hz on its own clock: sample j taken at IMU time
     ``offset_s + scale·j/120`` (so negative offsets down to −crop_s are representable)."""
-    c = int(round(crop_s * trial.rate))
+    c = round(crop_s * trial.rate)
     crop_s = c / trial.rate
     scale = 1 + drift_ppm * 1e-6
     t_end = (trial.n_samples - 1) / trial.rate

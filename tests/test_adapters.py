@@ -193,12 +193,12 @@ def test_riann_equals_the_packaged_model_and_tracks_inclination(trial02):
 
 
 def test_missing_library_is_a_one_line_error():
-    with pytest.raises(SelectionError, match="needs the Python package 'no-such-dist'.*pip install no-such-dist"):
+    with pytest.raises(SelectionError, match=r"needs the Python package 'no-such-dist'.*pip install no-such-dist"):
         require("no_such_module_xyz", "no-such-dist")
 
 
 def test_bad_parameter_is_rejected_before_running(trial02):
-    with pytest.raises(SelectionError, match="tauAcc=-1.0 is outside"):
+    with pytest.raises(SelectionError, match=r"tauAcc=-1.0 is outside"):
         get("vqf").estimate(trial02, "9D", tauAcc=-1.0)
     with pytest.raises(SelectionError, match="no variant '12D'"):
         get("vqf").estimate(trial02, "12D")

@@ -50,9 +50,9 @@ def test_dask_run_matches_the_local_run(cluster, dataset, tmp_path, algorithm):
 
 def test_cli_scheduler_option(cluster, tmp_path, capsys):
     argv = ["search", "lowpass_triad", "--grid", "tau=0,0.3", "--trials", "2,24", "--json", "--bootstrap", "10"]
-    assert run(argv + ["--store", str(tmp_path / "a.sqlite"), "--scheduler", cluster.scheduler_address]) == 0
+    assert run([*argv, "--store", str(tmp_path / "a.sqlite"), "--scheduler", cluster.scheduler_address]) == 0
     remote = json.loads(capsys.readouterr().out)
-    assert run(argv + ["--store", str(tmp_path / "b.sqlite")]) == 0
+    assert run([*argv, "--store", str(tmp_path / "b.sqlite")]) == 0
     local = json.loads(capsys.readouterr().out)
     assert remote["trials"] == local["trials"] and remote["tagp"] == local["tagp"]
 

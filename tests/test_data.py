@@ -141,10 +141,10 @@ def test_missing_corrupt_and_truncated_files(tmp_path, data_dir):
 def test_missing_dataset_folder_and_index(tmp_path):
     with pytest.raises(DataError, match="dataset folder not found"):
         Dataset.open(tmp_path / "absent")
-    with pytest.raises(DataError, match="no trials.json"):
+    with pytest.raises(DataError, match=r"no trials.json"):
         Dataset.open(tmp_path)
     (tmp_path / "trials.json").write_text("{not json")
-    with pytest.raises(DataError, match="not a BROAD trials.json"):
+    with pytest.raises(DataError, match=r"not a BROAD trials.json"):
         Dataset.open(tmp_path)
 
 

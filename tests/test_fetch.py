@@ -11,6 +11,7 @@ import shutil
 import threading
 from functools import partial
 from pathlib import Path
+from typing import ClassVar
 
 import pytest
 
@@ -26,7 +27,7 @@ INDEX = "data_hdf5/trials.json"
 
 
 class RangeHandler(http.server.SimpleHTTPRequestHandler):
-    requests_seen: list = []
+    requests_seen: ClassVar[list] = []
 
     def log_message(self, *args):
         pass
@@ -122,7 +123,7 @@ def test_corrupt_partial_download_is_restarted(server, tmp_path):
 
 
 def test_offline_is_one_clear_error(tmp_path):
-    with pytest.raises(FetchError, match="cannot download http://127.0.0.1:9/"):
+    with pytest.raises(FetchError, match=r"cannot download http://127.0.0.1:9/"):
         fetch(tmp_path, base_url="http://127.0.0.1:9/", manifest=_manifest(GOOD), timeout=5)
 
 

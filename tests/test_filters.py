@@ -233,7 +233,7 @@ def test_non_finite_input_is_a_data_error_before_running(motion, field, value):
 
 
 def test_bad_parameters_and_variants_are_selection_errors(trial02):
-    with pytest.raises(SelectionError, match="beta=-0.1"):
+    with pytest.raises(SelectionError, match=r"beta=-0.1"):
         get("madgwick").estimate(trial02, beta=-0.1)
     with pytest.raises(SelectionError, match="no variant 'f64'"):
         get("madgwick").estimate(trial02, "f64")

@@ -144,7 +144,7 @@ def test_ahrs_fkf_is_not_a_usable_cross_check(trial02):
 
 
 def test_bad_input_is_rejected(trial02):
-    with pytest.raises(SelectionError, match="c_a=1.0 is outside"):
+    with pytest.raises(SelectionError, match=r"c_a=1.0 is outside"):
         get("lig").estimate(trial02, c_a=1.0)
     with pytest.raises(ValueError, match="sigma_acc=0: must be finite and > 0"):
         _core.guo(trial02.gyr, trial02.acc, trial02.mag, trial02.rate, 0.01, 0.0, 0.01)

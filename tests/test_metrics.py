@@ -57,7 +57,7 @@ def test_vertical_rotation_is_pure_heading(impl, angle, r):
 @settings(max_examples=40, deadline=None)
 def test_horizontal_rotation_has_no_heading_error(impl, angle, direction, r):
     q = quat_mul(quat_from_axis_angle([np.cos(direction), np.sin(direction), 0], angle), r)
-    total, heading, incl = error_angles(q, r, impl=impl).T
+    _total, heading, incl = error_angles(q, r, impl=impl).T
     np.testing.assert_allclose(heading, 0.0, atol=TOL)
     np.testing.assert_allclose(incl, angle, atol=TOL)
 

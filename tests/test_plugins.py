@@ -171,7 +171,7 @@ def test_positional_defaults_are_parameters_and_param_specs_are_checked(plugin_d
         algorithm("x", params=[Param("nope", 1.0)], register=False)(lambda trial, *, p=1.0: None)
     with pytest.raises(SelectionError, match="log-scale parameter needs a positive lower bound"):
         Param("tau", 1.0, bounds=(0.0, 2.0), scale="log")
-    with pytest.raises(SelectionError, match="default 3.0 is outside"):
+    with pytest.raises(SelectionError, match=r"default 3.0 is outside"):
         Param("tau", 3.0, bounds=(0.0, 2.0))
 
 
@@ -221,7 +221,7 @@ def test_readme_plugin_example_runs(plugin_dir, dataset, capsys):
     commands = [line.split() for line in shell.strip().splitlines() if line.startswith("broadbench ")]
     assert commands, "the README shows the commands it runs"
     for argv in commands:
-        argv = argv[1:] + ["--data", str(dataset.root), "--trials", "02"]
+        argv = [*argv[1:], "--data", str(dataset.root), "--trials", "02"]
         if argv[0] == "search":
             argv += ["--store", str(plugin_dir / "results.sqlite")]
         assert run(argv) == 0, argv

@@ -70,7 +70,7 @@ def test_section_commands_run(title, scratch, capsys):
         capsys.readouterr()
         if "--estimates" in argv:
             # The example files are the ground truth in their stated frames: every trial scores zero.
-            assert run(argv + ["--json"]) == 0, argv
+            assert run([*argv, "--json"]) == 0, argv
             doc = json.loads(capsys.readouterr().out)
             assert doc["n_trials"] == 30 and doc["mean"]["total_rmse_deg"] < 1e-6, argv
         else:

@@ -7,6 +7,7 @@ the published Figure 4 ranges are read to the paper's rounding (±0.5 °/s, ±0.
 
 from __future__ import annotations
 
+import copy
 import csv
 import io
 import json
@@ -88,13 +89,13 @@ def test_parameter_curve_draws_the_mean_over_trials_and_marks_each_optimum(resul
     ax = F.plot_parameter_curve(new_axes(), one, palette[one.label])
     beta = np.array([s["beta"] for s in one.grid.settings])
     mean = one.grid.rmse_deg.mean(axis=1)
-    curves = [l for l in ax.get_lines() if len(l.get_xdata()) == len(beta)]
+    curves = [ln for ln in ax.get_lines() if len(ln.get_xdata()) == len(beta)]
     assert len(curves) == 3
     for k, line in enumerate(curves):
         np.testing.assert_allclose(line.get_xdata(), np.sort(beta))
         np.testing.assert_allclose(line.get_ydata(), mean[np.argsort(beta), k], rtol=1e-12)
         assert line.get_color() == palette[one.label]
-    star = [l for l in ax.get_lines() if l.get_marker() == "*"]
+    star = [ln for ln in ax.get_lines() if ln.get_marker() == "*"]
     assert len(star) == 1
     k = int(np.argmin(mean[:, 0]))
     assert star[0].get_xdata()[0] == beta[k] and star[0].get_ydata()[0] == pytest.approx(mean[k, 0], rel=1e-12)
@@ -111,7 +112,7 @@ def test_parameter_map_places_every_setting_and_the_tagp_star(results):
     mean = two.grid.rmse_deg.mean(axis=1)[:, 0]
     for s, setting in enumerate(two.grid.settings):
         assert values[ki.index(setting["Ki"]), kp.index(setting["Kp"])] == pytest.approx(mean[s], rel=1e-12)
-    star = [l for l in ax.get_lines() if l.get_marker() == "*"][0]
+    star = next(ln for ln in ax.get_lines() if ln.get_marker() == "*")
     assert (star.get_xdata()[0], star.get_ydata()[0]) == (two.tagp_params["Kp"], two.tagp_params["Ki"])
 
 
@@ -139,9 +140,9 @@ def test_group_bars_are_the_tagp_values_and_dots_the_per_trial_optima(results, p
         expected = [r.summary["groups"][g]["tagp"][metric.key] for g in names]
         for w, e in zip(widths, expected, strict=True):
             assert (np.isnan(w) and e is None) or w == pytest.approx(e, rel=1e-12)
-    dots = [l for l in ax.get_lines() if l.get_marker() == "o"]
+    dots = [ln for ln in ax.get_lines() if ln.get_marker() == "o"]
     itop = [r.summary["groups"][g]["itop"][metric.key] for r in results for g in names]
-    drawn_itop = [x for l in dots for x in l.get_xdata()]
+    drawn_itop = [x for ln in dots for x in ln.get_xdata()]
     np.testing.assert_allclose(drawn_itop, [np.nan if v is None else v for v in itop], rtol=1e-12)
     labels = [t.get_text() for t in ax.get_yticklabels()]
     assert labels[-1] == "office environment (none present)" and labels[0] == "all trials (5)"
@@ -209,8 +210,8 @@ def test_generalization_shows_tagp_its_ci_and_both_cross_validations(results, pa
     for r, w in zip(ordered, whiskers, strict=True):
         (_, lo), (_, hi) = w.get_segments()[0]
         assert (lo, hi) == pytest.approx(r.ci95, rel=1e-12)
-    squares = [l.get_ydata()[0] for l in ax.get_lines() if l.get_marker() == "s"]
-    diamonds = [l.get_ydata()[0] for l in ax.get_lines() if l.get_marker() == "D"]
+    squares = [ln.get_ydata()[0] for ln in ax.get_lines() if ln.get_marker() == "s"]
+    diamonds = [ln.get_ydata()[0] for ln in ax.get_lines() if ln.get_marker() == "D"]
     assert squares == pytest.approx([r.cv_loto for r in ordered])
     assert diamonds == pytest.approx([r.cv_logo for r in ordered])
 
@@ -307,8 +308,8 @@ def test_leaderboard_in_every_format(results):
     assert body[-1][2] == "—"  # the algorithm without parameters
 
     md = table.to_markdown().splitlines()
-    lines = [l for l in md if l.startswith("|")]
-    assert len(lines) == 2 + len(results) and all(l.count("|") == len(table.columns) + 1 for l in lines)
+    lines = [ln for ln in md if ln.startswith("|")]
+    assert len(lines) == 2 + len(results) and all(ln.count("|") == len(table.columns) + 1 for ln in lines)
     assert f"{ordered[0].tagp.total:.2f}" in lines[2]
     assert "5 of 39 trials" in table.to_markdown()
 
@@ -316,7 +317,7 @@ def test_leaderboard_in_every_format(results):
     for rule in (r"\toprule", r"\midrule", r"\bottomrule"):
         assert tex.count(rule) == 1
     body_tex = tex.split(r"\midrule")[1].split(r"\bottomrule")[0].strip().splitlines()
-    assert len(body_tex) == len(results) and all(l.count("&") == len(table.columns) - 1 for l in body_tex)
+    assert len(body_tex) == len(results) and all(ln.count("&") == len(table.columns) - 1 for ln in body_tex)
     assert r"95 \% CI [$^\circ$]" in tex and "5 of 39 trials" in tex
 
 
@@ -334,6 +335,16 @@ def test_group_and_trial_tables_are_long_and_complete(results):
     entry = results[0].summary["trials"][first[0]]
     assert first[2:5] == [entry["tagp"][m.key] for m in METRICS]
     assert first[-1] == f"beta={entry['best_params']['beta']:g}"
+
+
+def test_group_table_shows_dashes_for_a_result_without_that_group(results):
+    # Results summarised over other trials.json groups lack some groups; that used to raise a TypeError.
+    group = next(g for g, (n, _, _) in results[0].groups().items() if n > 0)
+    summary = copy.deepcopy(results[1].summary)
+    del summary["groups"][group]
+    other = AlgorithmResult(summary, results[1].grid)
+    rows = [row for row in group_table([results[0], other]).rows if row[0] == group and row[2] == other.label]
+    assert len(rows) == 1 and all(np.isnan(v) for v in rows[0][3:])
 
 
 def test_interval_cells_with_a_missing_end_show_a_dash():
@@ -363,9 +374,9 @@ def test_six_d_results_show_only_inclination():
     assert "6D (no magnetometer)" in leaderboard_table([r]).note
 
     ax = F.plot_parameter_curve(new_axes(), r, "#000000")
-    curves = [l for l in ax.get_lines() if len(l.get_xdata()) == 5]
-    assert [bool(np.isnan(l.get_ydata()).all()) for l in curves] == [True, True, False]
-    star = [l for l in ax.get_lines() if l.get_marker() == "*"][0]
+    curves = [ln for ln in ax.get_lines() if len(ln.get_xdata()) == 5]
+    assert [bool(np.isnan(ln.get_ydata()).all()) for ln in curves] == [True, True, False]
+    star = next(ln for ln in ax.get_lines() if ln.get_marker() == "*")
     params, value = r.objective(Metric.INCLINATION)
     assert (star.get_xdata()[0], star.get_ydata()[0]) == (params["tauAcc"], value)
     assert "inclination optimum" in ax.get_title()
@@ -396,15 +407,15 @@ def test_tables_survive_any_text_and_number(rows):
     from broadbench.reports.tables import Table
 
     table = Table("t_%", ["name", "a [°]", "b [°]"], [list(r) for r in rows], note="n_1 & 2")
-    md = [l for l in table.to_markdown().splitlines() if l.startswith("|")]
-    assert all(len(re.split(r"(?<!\\)\|", l)) == 5 for l in md)
+    md = [ln for ln in table.to_markdown().splitlines() if ln.startswith("|")]
+    assert all(len(re.split(r"(?<!\\)\|", ln)) == 5 for ln in md)
     parsed = list(csv.reader(io.StringIO(table.to_csv())))[1:]
     assert [r[0] for r in parsed] == [r[0] for r in rows]
     for got, (_, a, b) in zip(parsed, rows, strict=True):
         for text, value in zip(got[1:], (a, b), strict=True):
             assert (text == "" and np.isnan(value)) or float(text) == value
     body = table.to_latex().split(r"\midrule")[1].split(r"\bottomrule")[0].strip().splitlines()
-    assert all(len(re.findall(r"(?<!\\)&", l)) == 2 for l in body)
+    assert all(len(re.findall(r"(?<!\\)&", ln)) == 2 for ln in body)
 
 
 def test_three_parameters_give_one_profile_panel_each():
@@ -417,7 +428,7 @@ def test_three_parameters_give_one_profile_panel_each():
     r = AlgorithmResult(summary_of(grid), grid)
     mean = grid.rmse_deg.mean(axis=1)
     ax = F.plot_parameter_profile(new_axes(), r, "sigma_mag", "#000000")
-    total = [l for l in ax.get_lines() if l.get_label() == "total"][0]
+    total = next(ln for ln in ax.get_lines() if ln.get_label() == "total")
     for x, y in zip(total.get_xdata(), total.get_ydata(), strict=True):
         expected = min(mean[s, 0] for s, setting in enumerate(grid.settings) if setting["sigma_mag"] == x)
         assert y == pytest.approx(expected, rel=1e-12)
@@ -429,7 +440,10 @@ def test_three_parameters_give_one_profile_panel_each():
 def test_parameter_map_of_scattered_settings_colours_each_point():
     """Settings from an optimiser form no grid: each is a coloured point, its colour its mean total RMSE."""
     rng = np.random.default_rng(3)
-    settings = [{"Kp": float(a), "Ki": float(b)} for a, b in zip(rng.uniform(0.1, 2, 25), rng.uniform(0, 0.004, 25), strict=True)]
+    settings = [
+        {"Kp": float(a), "Ki": float(b)}
+        for a, b in zip(rng.uniform(0.1, 2, 25), rng.uniform(0, 0.004, 25), strict=True)
+    ]
     grid = bowl_grid("mahony", settings, {"Kp": 0.7, "Ki": 0.0012})
     r = AlgorithmResult(summary_of(grid), grid)
     ax = F.plot_parameter_map(new_axes(), r)

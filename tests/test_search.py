@@ -302,7 +302,9 @@ def _exact_wilcoxon_p(d: np.ndarray) -> float:
     """Two-sided exact signed-rank p-value by enumerating every sign pattern (no ties, no zeros)."""
     ranks = np.argsort(np.argsort(np.abs(d))) + 1
     w = ranks[d > 0].sum()
-    stats = [sum(r for r, sgn in zip(ranks, signs, strict=True) if sgn) for signs in itertools.product([0, 1], repeat=len(d))]
+    stats = [
+        sum(r for r, sgn in zip(ranks, signs, strict=True) if sgn) for signs in itertools.product([0, 1], repeat=len(d))
+    ]
     mean = ranks.sum() / 2
     return min(1.0, sum(abs(x - mean) >= abs(w - mean) - 1e-9 for x in stats) / len(stats))
 
@@ -415,7 +417,7 @@ def test_cli_search_tables_carry_the_trial_note(tmp_path, capsys):
     ],
 )
 def test_cli_bad_input_is_one_line(tmp_path, capsys, argv, words):
-    rc = run(argv + ["--trials", "2", "--store", str(tmp_path / "r.sqlite")])
+    rc = run([*argv, "--trials", "2", "--store", str(tmp_path / "r.sqlite")])
     err = capsys.readouterr().err
     assert rc == 2 and words in err and err.strip().count("\n") == 0
 

@@ -151,7 +151,7 @@ def test_the_demo_leaderboard_of_every_builtin(dataset):
         "ahrs-ekf",
         "ahrs-aqua",
     }
-    targets = names + ["vqf", "ahrs-madgwick"]
+    targets = [*names, "vqf", "ahrs-madgwick"]
     board = leaderboard(dataset.trials("2"), targets, budget=4, n_bootstrap=20)
     modes = {s.algorithm: (s.search["mode"], s.n_settings) for s in board.summaries}
     assert modes["madgwick"] == ("grid", 30) and modes["mahony"] == ("grid", 100 * 41)

@@ -170,7 +170,7 @@ def test_not_a_store_is_a_one_line_error(tmp_path):
 def test_sigkill_loses_nothing_stored_and_the_same_command_resumes(tmp_path):
     db = tmp_path / "r.sqlite"
     common = ["search", "slow_triad", "--grid", "tau=0:0.9:0.1", "--trials", "2,24", "--json", "--bootstrap", "10"]
-    argv = common + ["--store", str(db)]
+    argv = [*common, "--store", str(db)]
     proc = subprocess.Popen(
         _cli(*argv), env=_env(SLOW_TRIAD_SLEEP="0.25"), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
     )
@@ -188,7 +188,9 @@ def test_sigkill_loses_nothing_stored_and_the_same_command_resumes(tmp_path):
     assert 4 <= seen <= kept < 20  # every committed chunk survived; the run was really cut short
     with sqlite3.connect(db) as con:
         assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
-    resumed = subprocess.run(_cli(*argv), env=_env(SLOW_TRIAD_SLEEP="0"), capture_output=True, text=True, timeout=300)
+    resumed = subprocess.run(
+        _cli(*argv), env=_env(SLOW_TRIAD_SLEEP="0"), capture_output=True, text=True, timeout=300, check=False
+    )
     assert resumed.returncode == 0, resumed.stderr
     out = json.loads(resumed.stdout)
     assert out["search"]["computed"] == 20 - kept and out["search"]["reused"] == kept
@@ -198,6 +200,7 @@ def test_sigkill_loses_nothing_stored_and_the_same_command_resumes(tmp_path):
         capture_output=True,
         text=True,
         timeout=300,
+        check=True,
     )
     assert json.loads(fresh.stdout)["trials"] == out["trials"]
 
@@ -284,6 +287,7 @@ def test_two_concurrent_searches_share_a_store(tmp_path):
             capture_output=True,
             text=True,
             timeout=120,
+            check=True,
         ).stdout
     )
     assert both["n_settings"] == 10

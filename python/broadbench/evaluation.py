@@ -181,9 +181,9 @@ class GridResult:
     settings: list[dict[str, float]]
     trial_names: list[str]
     rmse_deg: np.ndarray
-    status: np.ndarray | None = None
+    status: np.ndarray = None  # type: ignore[assignment]  # None: derived from rmse_deg in __post_init__
     reasons: dict[tuple[int, int], str] = field(default_factory=dict)
-    runtime_s: np.ndarray | None = None
+    runtime_s: np.ndarray = None  # type: ignore[assignment]  # None: zeros, set in __post_init__
     version: str = ""
     trial_groups: dict[str, tuple[str, ...]] = field(default_factory=dict)
     n_trials_total: int = N_TRIALS_TOTAL
@@ -247,7 +247,7 @@ def evaluate_cell(algo, variant: str, values: dict[str, float], trial: Trial) ->
         r = trial_rmse(q, trial.opt_quat, trial.movement)
         rmse = np.array([r.total, r.heading, r.inclination])
         status, reason = (OK, "") if np.isfinite(rmse).all() else (FAILED, "RMSE is NaN/Inf (no valid motion sample?)")
-    except Exception as e:  # an algorithm may fail in any way; the run goes on and records why
+    except Exception as e:  # noqa: BLE001 - an algorithm may fail in any way; the run goes on and records why
         rmse, status, reason = np.full(3, np.nan), FAILED, _reason(e)
     return rmse, status, reason, time.perf_counter() - start
 
@@ -261,7 +261,7 @@ def _kernel_block(algo, variant: str, trials: list[Trial], settings: list[dict])
         rmse = np.asarray(algo.grid_kernel(trials, variant, settings), dtype=float)
         if rmse.shape != shape:
             raise ValueError(f"grid_kernel returned shape {rmse.shape}, expected {shape}")
-    except Exception as e:
+    except Exception as e:  # noqa: BLE001 - a (plugin) kernel may fail in any way; retried per trial below
         if len(trials) == 1:
             status[:] = FAILED
             reasons.update({(s, 0): _reason(e) for s in range(len(settings))})

@@ -51,7 +51,7 @@ def quat_normalize(q: np.ndarray) -> np.ndarray:
 def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Rotates vectors (..., 3) by quaternions (..., 4): ``q ⊗ v ⊗ q*``."""
     v = np.asarray(v, float)
-    vq = np.concatenate([np.zeros(v.shape[:-1] + (1,)), v], axis=-1)
+    vq = np.concatenate([np.zeros((*v.shape[:-1], 1)), v], axis=-1)
     return quat_mul(quat_mul(q, vq), quat_conj(q))[..., 1:]
 
 

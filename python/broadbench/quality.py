@@ -23,6 +23,7 @@ of ``|acc| − 9.81`` (m/s²) during motion.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import asdict, dataclass, field
 from enum import Enum
 
@@ -145,7 +146,7 @@ def omc_spike_steps(opt_quat: np.ndarray, gyr: np.ndarray, rate: float, spike_de
 def _events(indices: np.ndarray, merge: int) -> list[int]:
     if len(indices) == 0:
         return []
-    starts = [int(indices[0])] + [int(b) for a, b in zip(indices[:-1], indices[1:], strict=True) if b - a > merge]
+    starts = [int(indices[0])] + [int(b) for a, b in itertools.pairwise(indices) if b - a > merge]
     return starts
 
 
@@ -190,7 +191,8 @@ def check_arrays(name: str, rate: float, gyr, acc, mag, opt_quat, movement, limi
             bad.append(f"{r.fraction:.1%} repeated {k} samples (effective rate {r.effective_rate_hz:.1f} Hz)")
     if repeated["mag"].fraction > limits.repeat_fraction:
         notes.append(
-            f"{repeated['mag'].fraction:.1%} repeated mag samples (effective rate {repeated['mag'].effective_rate_hz:.1f} Hz)"
+            f"{repeated['mag'].fraction:.1%} repeated mag samples "
+            f"(effective rate {repeated['mag'].effective_rate_hz:.1f} Hz)"
         )
     if spikes:
         warn.append(f"{len(spikes)} OMC orientation spike(s) not matched by the gyroscope")

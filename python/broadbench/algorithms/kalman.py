@@ -106,6 +106,7 @@ def guo_measurement(acc: np.ndarray, mag: np.ndarray, prior: np.ndarray):
     if m_n < 1e-6:
         return None
     q = _triad(a, m)
+    assert q is not None  # m_n >= 1e-6: a and m are not parallel, so TRIAD is defined
     if q @ prior < 0:
         q = -q
     r = _rotation(q)

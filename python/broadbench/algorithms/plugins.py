@@ -205,7 +205,7 @@ def load_entry_points(register: Callable[[Algorithm], Algorithm]) -> dict[str, s
     for ep in entry_points(group=ENTRY_POINT_GROUP):
         try:
             algo = as_algorithm(ep.load(), ep.name)
-        except Exception as e:  # a broken third-party plugin must not take the registry down
+        except Exception as e:  # noqa: BLE001 - a broken third-party plugin must not take the registry down
             broken[ep.name] = f"{ep.value}: {type(e).__name__}: {e}"
             continue
         register(algo if algo.name == ep.name else replace(algo, name=ep.name))

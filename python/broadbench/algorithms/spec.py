@@ -95,7 +95,9 @@ class Algorithm:
         return self.variants[0]
 
     def dims_of(self, variant: str | None = None) -> Dims:
-        return self.variant_dims.get(variant or self.default_variant, self.dims)
+        dims = self.variant_dims.get(variant or self.default_variant, self.dims)
+        assert dims is not None  # __post_init__ fills self.dims
+        return dims
 
     def heading_meaningless(self, variant: str | None = None) -> bool:
         """True when the heading (and so the total) error says nothing about the algorithm: 6D

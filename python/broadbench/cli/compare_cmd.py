@@ -44,7 +44,7 @@ def compare_(
         side(selected, *parse_target(t), parse_params(p) if p else None, **options)
         for t, p in ((a, param_a), (b, param_b))
     ]
-    result = compare(*sides, options["groups"], metric)
+    result = compare(sides[0], sides[1], options["groups"], metric)
     if json:
         print_json(result.to_json())
         return

@@ -103,7 +103,7 @@ def fetch_(
     json: JsonOpt = False,
 ) -> None:
     """Download BROAD (trials.json + trial files), verifying each file's git blob SHA-1; resumable."""
-    from rich.progress import BarColumn, DownloadColumn, Progress, TimeRemainingColumn, TransferSpeedColumn
+    from rich.progress import BarColumn, DownloadColumn, Progress, TaskID, TimeRemainingColumn, TransferSpeedColumn
 
     from broadbench.data.fetch import fetch
 
@@ -119,7 +119,7 @@ def fetch_(
         disable=json,
         transient=False,
     ) as bar:
-        tasks: dict[str, int] = {}
+        tasks: dict[str, TaskID] = {}
 
         def progress(path: str, n: int, size: int | None) -> None:
             if path not in tasks:
@@ -138,7 +138,7 @@ def fetch_(
             f"{dest}: {len(report.downloaded)} downloaded, {len(report.already_present)} already present "
             f"and verified, {len(report.failed)} failed"
         )
-        for path, reason in report.failed.items():
+        for reason in report.failed.values():
             err_console.print(f"[red]failed:[/red] {reason}", highlight=False)
     if not report.ok:
         raise typer.Exit(2)

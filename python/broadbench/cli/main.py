@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from typing import Any
 
 import click
 import typer
@@ -33,7 +34,7 @@ app = typer.Typer(
 _state = {"debug": False}
 # Usage errors (unknown command or option, bad value): click's own, and the copy of click that typer ≥ 0.22
 # vendors, whose exceptions derive from typer.TyperException instead.
-_USAGE_ERRORS: tuple[type[Exception], ...] = (click.ClickException,) + (
+_USAGE_ERRORS: tuple[type[Any], ...] = (click.ClickException,) + (
     (typer.TyperException,) if hasattr(typer, "TyperException") else ()
 )
 

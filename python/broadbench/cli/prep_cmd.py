@@ -103,7 +103,7 @@ def align_cmd(
         ["e_gyr [°/s]", f"{result.e_gyr_dps:.3f}"],
         ["e_acc [m/s²]", f"{result.e_acc:.4f}"],
     ]
-    if result.lever_arm_m is not None:
+    if result.lever_arm_m is not None and result.lag_s is not None:  # both are fitted together
         rows += [
             ["lever arm [mm]", " ".join(f"{x:+.1f}" for x in 1e3 * result.lever_arm_m)],
             ["IMU lag [ms]", f"{1e3 * result.lag_s:+.2f}"],
@@ -141,7 +141,8 @@ def annotate_cmd(
         f"Motion intervals ({ann.source})",
         ["#", "start [s]", "end [s]", "length [s]"],
         [[str(i + 1), a, b, b - a] for i, (a, b) in enumerate(ann.intervals)],
-        caption=f"{ann.motion_s:.1f} s of motion; {result.agreement_with_file:.1%} of samples agree with the file's labels"
+        caption=f"{ann.motion_s:.1f} s of motion; "
+        f"{result.agreement_with_file:.1%} of samples agree with the file's labels"
         + (f"; written to {out}" if out else ""),
     )
 

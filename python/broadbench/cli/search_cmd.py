@@ -23,7 +23,8 @@ GridOpt = Annotated[
     typer.Option(
         "--grid",
         "-g",
-        help="NAME=START:STOP:STEP, NAME=V1,V2,... or NAME=log:START:STOP:N (repeatable; default: the algorithm's grid)",
+        help="NAME=START:STOP:STEP, NAME=V1,V2,... or NAME=log:START:STOP:N "
+        "(repeatable; default: the algorithm's grid)",
     ),
 ]
 JobsOpt = Annotated[

@@ -59,7 +59,8 @@ def store(path: Path, arrays: dict[str, np.ndarray], rate: float, info: str, sha
         entry.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=entry.parent, suffix=".tmp")
         with os.fdopen(fd, "wb") as out:
-            np.savez(out, **arrays, _rate=rate, _info=info, _sha256=sha256)
+            # numpy's stub lets a **dict fill the bool allow_pickle; these keys are array names only.
+            np.savez(out, **arrays, _rate=rate, _info=info, _sha256=sha256)  # type: ignore[arg-type]
         os.replace(tmp, entry)
     except OSError:
         pass

@@ -156,7 +156,11 @@ def fetch(
                 target.unlink()
         target.parent.mkdir(parents=True, exist_ok=True)
         part = target.with_name(target.name + ".part")
-        tick = (lambda n, p=entry.path: progress(p, n, entry.size)) if progress else (lambda n: None)
+
+        def tick(n: int, p: str = entry.path, size: int | None = entry.size) -> None:
+            if progress:
+                progress(p, n, size)
+
         try:
             for attempt in range(2):
                 resumed = part.exists()

@@ -12,7 +12,7 @@ from broadbench.data import cache
 from broadbench.errors import DataError
 
 IMU_FIELDS = ("imu_gyr", "imu_acc", "imu_mag")
-FIELDS = IMU_FIELDS + ("opt_quat", "opt_pos", "movement")
+FIELDS = (*IMU_FIELDS, "opt_quat", "opt_pos", "movement")
 _WIDTH = {"imu_gyr": 3, "imu_acc": 3, "imu_mag": 3, "opt_quat": 4, "opt_pos": 3}
 _FETCH_HINT = "re-download it with `broadbench data fetch` or check the file"
 
@@ -101,7 +101,7 @@ def _read_mat(path: Path) -> tuple[dict[str, np.ndarray], float, str]:
         mat = scipy.io.loadmat(path)
     except (OSError, ValueError, TypeError, EOFError) as e:
         raise DataError(f"not a readable MAT v5 file ({e})", where=str(path), hint=_FETCH_HINT) from None
-    for name in FIELDS + ("sampling_rate",):
+    for name in (*FIELDS, "sampling_rate"):
         if name not in mat:
             raise DataError(f"field '{name}' is missing", where=str(path), hint=_FETCH_HINT)
     arrays = {name: mat[name] for name in FIELDS}

@@ -5,7 +5,7 @@ from __future__ import annotations
 import itertools
 import math
 import signal
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, ThreadPoolExecutor, wait
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -145,7 +145,7 @@ def run_grid(
     jobs: int = 1,
     scheduler: str | None = None,
     progress: bool = False,
-    groups: list[Group] = (),
+    groups: Sequence[Group] = (),
     n_trials_total: int | None = None,
     pool: Executor | None = None,
 ) -> RunResult:

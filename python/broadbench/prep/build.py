@@ -143,6 +143,7 @@ def read_omc(path: str | Path) -> OmcRecording:
 def synchronize(imu: ImuRecording, omc: OmcRecording) -> SyncedRecording:
     result = sync(imu.gyr, imu.rate, omc.quat, omc.rate)
     quat, pos = result.resample(omc.quat, omc.pos)
+    assert pos is not None  # omc.pos was given, so it is resampled
     return SyncedRecording(imu, quat, pos, result)
 
 
@@ -294,7 +295,8 @@ def synced_record(name: str, synced: SyncedRecording, annotation: Annotation) ->
     ``opt_quat`` is still body-to-OMC and ``opt_pos`` in the OMC frame."""
     info = (
         f"{name}\nsynchronized by broadbench prep (offset {synced.sync.offset_s:.6f} s, drift "
-        f"{synced.sync.drift_ppm:.2f} ppm), NOT aligned: opt_quat is marker-body-to-OMC-frame, opt_pos in the OMC frame."
+        f"{synced.sync.drift_ppm:.2f} ppm), NOT aligned: opt_quat is marker-body-to-OMC-frame, "
+        "opt_pos in the OMC frame."
     )
     return TrialRecord(
         name=name,
@@ -340,7 +342,8 @@ class AnnotateResult:
 
 
 def annotate_file(path: str | Path, out: str | Path | None = None, **options) -> AnnotateResult:
-    """Annotates a BROAD-format trial (options of :func:`annotate_motion`); with ``out`` writes it with the new labels."""
+    """Annotates a BROAD-format trial (options of :func:`annotate_motion`); with ``out`` writes it with the new
+    labels."""
     t = load_trial(path)
     ann = annotate_motion(t.gyr, t.rate, t.opt_pos, **options)
     if out is not None:

@@ -78,7 +78,7 @@ def write_trial(record: TrialRecord, path: str | Path) -> Path:
         import scipy.io
 
         def write(tmp: Path) -> None:
-            mdict = dict(a)
+            mdict: dict[str, object] = dict(a)
             # BROAD's MAT files hold movement as a uint8 column and the rate as a 1×1 matrix.
             mdict["movement"] = a["movement"].astype(np.uint8)[:, None]
             mdict["sampling_rate"] = np.array([[record.rate]])

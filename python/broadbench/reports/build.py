@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
@@ -139,7 +140,7 @@ def build_report_from_results(
     out_dir: str | Path,
     *,
     data=None,
-    trial_hashes: list[tuple[str, str]] = (),
+    trial_hashes: Sequence[tuple[str, str]] = (),
     command: str | None = None,
     source: str = "",
     formats: tuple[str, ...] = FORMATS,
@@ -230,7 +231,7 @@ def build_report_from_results(
     # they stay in the tables, and the caption names what was left out.
     tuned = [r for r in results if r.param_names]
     compared, baselines = (tuned, [r for r in results if not r.param_names]) if len(tuned) >= 2 else (results, [])
-    left_out = (
+    scale_note = (
         (
             " Left out for scale (no parameters to tune; see the leaderboard): "
             + ", ".join(f"{r.label} {r.tagp[r.primary]:.2f}°" for r in baselines)
@@ -243,14 +244,14 @@ def build_report_from_results(
         "fig10_tagp",
         "Figure 10 — TAGP of every algorithm",
         "Mean RMSE over trials at each algorithm's TAGP setting: total, and its heading and inclination parts."
-        + left_out,
+        + scale_note,
         F.figure_tagp(compared, palette),
     )
     add(
         "generalization",
         "Generalization — TAGP against cross-validated TAGP",
         "TAGP is tuned on the trials it is scored on; cross-validated TAGP tunes on the other trials "
-        "(or groups) and scores the held-out ones. Whiskers: bootstrap 95 % CI of TAGP over trials." + left_out,
+        "(or groups) and scores the held-out ones. Whiskers: bootstrap 95 % CI of TAGP over trials." + scale_note,
         F.figure_generalization(compared, palette),
     )
     trial_names = sorted({t for r in results if r.grid is not None for t in r.grid.trial_names})

@@ -11,7 +11,9 @@ from __future__ import annotations
 import re
 
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
+from matplotlib.collections import Collection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
@@ -148,7 +150,7 @@ def plot_parameter_curve(ax: Axes, result: AlgorithmResult, color: str) -> Axes:
         best = [result.objective(m)[1] for m in METRICS]
         top = np.nanmax(finite)
         # The error grows steeply for small parameters; cap the axis so the minima stay readable.
-        cap = 3.0 * max(v for v in best + [float(np.nanmin(finite))] if np.isfinite(v))
+        cap = 3.0 * max(v for v in [*best, float(np.nanmin(finite))] if np.isfinite(v))
         ax.set_ylim(0, min(top * 1.05, cap))
     _param_axis(ax, "x", result, name, x)
     ax.set_ylabel("mean RMSE [°]")
@@ -174,7 +176,9 @@ def plot_parameter_map(ax: Axes, result: AlgorithmResult, cmap: str = "viridis")
     if len(xs) * len(ys) == len(z):
         grid = np.full((len(ys), len(xs)), np.nan)
         grid[np.searchsorted(ys, y), np.searchsorted(xs, x)] = z
-        mesh = ax.pcolormesh(xs, ys, grid, shading="nearest", cmap=cmap, vmin=vmin, vmax=vmax, rasterized=True)
+        mesh: Collection = ax.pcolormesh(
+            xs, ys, grid, shading="nearest", cmap=cmap, vmin=vmin, vmax=vmax, rasterized=True
+        )
         if len(xs) > 1 and len(ys) > 1 and finite.size:
             # Contours a few per cent above the optimum show how flat the valley around TAGP is.
             levels = vmin * (1 + np.array([0.02, 0.05, 0.1, 0.2, 0.4, 0.7]))
@@ -189,7 +193,7 @@ def plot_parameter_map(ax: Axes, result: AlgorithmResult, cmap: str = "viridis")
         label=f"mean {METRIC_LABEL[metric]} RMSE [°]",
         extend="max" if finite.size and finite.max() > vmax else "neither",
     )
-    params, value = result.objective(metric)
+    params, _value = result.objective(metric)
     if x_name in params and y_name in params:  # the title gives its value; a legend would hide cells
         ax.plot(
             params[x_name],
@@ -384,7 +388,7 @@ def figure_groups(
         axes = fig.subplots(1, 3 + (pair is not None), sharey=True)
         for k, (ax, metric) in enumerate(zip(axes, METRICS, strict=False)):  # a 4th axis is the pair panel
             plot_group_errors(ax, results, metric, palette, show_labels=k == 0)
-        handles = [Patch(color=palette[r.label], label=f"{r.label} at TAGP") for r in results]
+        handles: list[Artist] = [Patch(color=palette[r.label], label=f"{r.label} at TAGP") for r in results]
         handles.append(
             Line2D(
                 [],
@@ -632,7 +636,7 @@ def _label_points(ax: Axes, points: list[tuple[float, float, str]]) -> None:
     spots = ((3, 2), (3, -7), (-10, 2), (-10, -7), (3, 7), (-10, 7), (3, -12))
     for (x, y, text), own in zip(points, markers, strict=True):
         for dx, dy in spots:
-            centre = own + (dx + 3.5, dy + 2)  # a two-digit label is ~7 × 4 pt
+            centre = own + np.array((dx + 3.5, dy + 2))  # a two-digit label is ~7 × 4 pt
             clear_of_markers = all(
                 abs(centre[0] - m[0]) > 6 or abs(centre[1] - m[1]) > 4.5 for m in markers if m is not own
             )

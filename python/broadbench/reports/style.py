@@ -10,10 +10,14 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
 from broadbench.metrics import Metric
+
+if TYPE_CHECKING:
+    from matplotlib.typing import LineStyleType, RcKeyType
 
 OKABE_ITO = {
     "blue": "#0072B2",
@@ -46,7 +50,7 @@ _FREE = (
     + (OKABE_ITO["yellow"],)
 )
 
-LINESTYLE = {Metric.TOTAL: "-", Metric.HEADING: "--", Metric.INCLINATION: "-."}
+LINESTYLE: dict[Metric, LineStyleType] = {Metric.TOTAL: "-", Metric.HEADING: "--", Metric.INCLINATION: "-."}
 HATCH = {Metric.TOTAL: "", Metric.HEADING: "////", Metric.INCLINATION: ".."}
 METRIC_LABEL = {Metric.TOTAL: "total", Metric.HEADING: "heading", Metric.INCLINATION: "inclination"}
 NEUTRAL = "#7F7F7F"
@@ -55,7 +59,7 @@ MOTION_SHADE = "#E8E8E8"
 SINGLE_COLUMN_IN = 3.5  # 89 mm, the usual single-column width of journals
 DOUBLE_COLUMN_IN = 7.2  # 183 mm
 
-RC = {
+RC: dict[RcKeyType, Any] = {  # rcParams values are of many types
     "font.size": 8,
     "axes.titlesize": 8,
     "axes.labelsize": 8,
@@ -117,7 +121,7 @@ class Palette:
 def _overflow() -> tuple[str, ...]:
     from matplotlib.colors import to_hex
 
-    return tuple(to_hex(c).upper() for c in matplotlib.colormaps["tab20"].colors)
+    return tuple(to_hex(c).upper() for c in matplotlib.colormaps["tab20"].colors)  # type: ignore[attr-defined]  # a ListedColormap
 
 
 @contextmanager

@@ -61,12 +61,12 @@ class Table:
         writer.writerow(header)
         for row in self.rows:
             cells: list[str] = []
-            for i, c in enumerate(row):
+            for i, cell in enumerate(row):
                 if i in interval_cols:
-                    lo, hi = (c.lo, c.hi) if isinstance(c, Interval) else (None, None)
+                    lo, hi = (cell.lo, cell.hi) if isinstance(cell, Interval) else (None, None)
                     cells += [_raw(lo), _raw(hi)]
                 else:
-                    cells.append(_raw(c))
+                    cells.append(_raw(cell))
             writer.writerow(cells)
         return buf.getvalue()
 
@@ -92,10 +92,12 @@ class Table:
     def to_html(self) -> str:
         text = [all(isinstance(r[i], str) for r in self.rows) for i in range(len(self.columns))]
         head = "".join(
-            ('<th class="text">' if t else "<th>") + f"{html.escape(c)}</th>" for c, t in zip(self.columns, text, strict=True)
+            ('<th class="text">' if t else "<th>") + f"{html.escape(c)}</th>"
+            for c, t in zip(self.columns, text, strict=True)
         )
         body = "".join(
-            "<tr>" + "".join(_td(c, self.digits, t) for c, t in zip(row, text, strict=True)) + "</tr>" for row in self.rows
+            "<tr>" + "".join(_td(c, self.digits, t) for c, t in zip(row, text, strict=True)) + "</tr>"
+            for row in self.rows
         )
         caption = f"<caption>{html.escape(self.title)}</caption>"
         foot = f'<p class="note">{html.escape(self.note)}</p>' if self.note else ""
@@ -161,7 +163,7 @@ def _latex(text: str) -> str:
 def leaderboard_table(results: list[AlgorithmResult]) -> Table:
     """One row per algorithm, best TAGP first."""
     ordered = sorted(results, key=lambda r: (np.nan_to_num(r.tagp.total, nan=np.inf), r.label))
-    rows = [
+    rows: list[list[Cell]] = [
         [
             r.algorithm,
             r.variant,
@@ -201,14 +203,14 @@ def leaderboard_table(results: list[AlgorithmResult]) -> Table:
 
 def group_table(results: list[AlgorithmResult]) -> Table:
     """Per group and algorithm: present trials, mean RMSE at the TAGP setting and with per-trial optimal settings."""
-    rows = []
+    rows: list[list[Cell]] = []
     for g, (n, _, _) in results[0].groups().items():
         if n == 0:  # one line says it, instead of a row of dashes per algorithm
-            rows.append([g, 0, "no present trial"] + [None] * (2 * len(METRICS)))
+            rows.append([g, 0, "no present trial", *[None] * (2 * len(METRICS))])
             continue
         for r in results:
-            _, tagp, itop = r.groups().get(g, (0, None, None))
-            rows.append([g, n, r.label] + [tagp[m] for m in METRICS] + [itop[m] for m in METRICS])
+            _, tagp, itop = r.groups().get(g, (0, r.rmse(None), r.rmse(None)))  # NaN: shown as a dash
+            rows.append([g, n, r.label, *(tagp[m] for m in METRICS), *(itop[m] for m in METRICS)])
     n, total = common_trial_count(results)
     return Table(
         "Per group: mean RMSE at the TAGP setting and with per-trial optimal settings",
@@ -224,7 +226,7 @@ def group_table(results: list[AlgorithmResult]) -> Table:
 
 def trial_table(results: list[AlgorithmResult]) -> Table:
     """Per trial and algorithm: RMSE at the TAGP setting, and the trial's own best total RMSE and setting."""
-    rows = []
+    rows: list[list[Cell]] = []
     for t in results[0].summary["trials"]:
         for r in results:
             tagp, best, setting = r.trial(t)

@@ -4,8 +4,10 @@ all through the store, all returning the same :class:`SearchSummary`."""
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -73,7 +75,7 @@ def search(
     jobs: int = 1,
     scheduler: str | None = None,
     progress: bool = False,
-    groups: list[Group] = (),
+    groups: Sequence[Group] = (),
     n_trials_total: int | None = None,
     optimize: bool = False,
     refine: bool = False,
@@ -103,7 +105,7 @@ def search(
         raise SelectionError(f"algorithm '{algorithm}' has no parameters to optimise", hint="run a plain search")
     if budget is not None and budget < 1:
         raise SelectionError(f"--budget {budget} must be at least 1")
-    options = {
+    options: dict[str, Any] = {
         "jobs": jobs,
         "scheduler": scheduler,
         "progress": progress,
@@ -215,7 +217,7 @@ def _box(algo: Algorithm, bounds: dict[str, tuple[float, float]]) -> _Box:
     return _Box(names, tuple(bounds[n][0] for n in names), tuple(bounds[n][1] for n in names), log)
 
 
-def _objective(runner: _Runner, box: _Box, metric: Metric, budget: int, trace: list):
+def _objective(runner: _Runner, box: _Box | _Fixed, metric: Metric, budget: int, trace: list):
     index = METRICS.index(metric)
 
     def f(u) -> float:

@@ -210,7 +210,7 @@ def summarize(
         }
 
     group_list = groups if groups else _groups_of(grid.trial_groups)
-    group_table = {}
+    group_table: dict[str, dict] = {}
     for g in group_list:
         members = [j for j, n in enumerate(names) if g.name in grid.trial_groups.get(n, ())]
         if not members:

@@ -13,7 +13,7 @@ Loading API (reports build on this; nothing here recomputes anything)::
 
     from broadbench.store import ResultsStore, DEFAULT_STORE
     store = ResultsStore("broadbench-results.sqlite")
-    store.entries()                       # [StoreEntry(algorithm, variant, version, n_settings, n_trials, n_rows, n_failed)]
+    store.entries()  # [StoreEntry(algorithm, variant, version, n_settings, n_trials, n_rows, n_failed)]
     grid = store.load("madgwick", "xio")  # GridResult: every stored setting x trial, status per cell
     from broadbench.search import summary_from_store
     summary_from_store(store, "madgwick", "xio").to_json()   # the `broadbench search --json` document

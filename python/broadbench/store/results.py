@@ -301,11 +301,12 @@ class ResultsStore:
             self._conn()
             .execute(
                 "SELECT algorithm, variant, version, COUNT(DISTINCT params), COUNT(DISTINCT trial), COUNT(*), "
-                "SUM(status != 'ok') FROM results GROUP BY algorithm, variant, version ORDER BY algorithm, variant, version"
+                "SUM(status != 'ok') FROM results GROUP BY algorithm, variant, version "
+                "ORDER BY algorithm, variant, version"
             )
             .fetchall()
         )
-        return [StoreEntry(*r[:6], int(r[6] or 0)) for r in rows]
+        return [StoreEntry(a, v, ver, n_s, n_t, n_r, int(n_f or 0)) for a, v, ver, n_s, n_t, n_r, n_f in rows]
 
     def rows(self, algorithm: str | None = None, variant: str | None = None) -> list[dict]:
         """The flat results table, optionally for one algorithm (and variant)."""
@@ -313,7 +314,7 @@ class ResultsStore:
         if algorithm:
             sql, args = sql + " WHERE algorithm = ?", [algorithm]
             if variant:
-                sql, args = sql + " AND variant = ?", args + [variant]
+                sql, args = sql + " AND variant = ?", [*args, variant]
         rows = self._conn().execute(sql + " ORDER BY algorithm, variant, version, params, trial", args).fetchall()
         return [dict(zip(COLUMNS, r, strict=True)) for r in rows]
 

@@ -22,7 +22,10 @@ _SWITCHES = {
     "no-mag-rejection": "magDistRejectionEnabled",
 }
 FULL_VARIANTS = (
-    ("9D", "6D") + tuple(f"9D-{s}" for s in _SWITCHES) + tuple(f"6D-{s}" for s in _SWITCHES if s != "no-mag-rejection")
+    "9D",
+    "6D",
+    *(f"9D-{s}" for s in _SWITCHES),
+    *(f"6D-{s}" for s in _SWITCHES if s != "no-mag-rejection"),
 )
 BASIC_VARIANTS = ("9D", "6D")
 
