@@ -11,7 +11,7 @@ ifeq ($(origin BROADBENCH_DATA), undefined)
 endif
 RUST_SOURCES := $(shell find crates -name '*.rs' -o -name Cargo.toml) Cargo.toml
 
-.PHONY: setup browser demo test test-rust test-python bench clean
+.PHONY: setup browser demo test lint fmt test-rust test-python bench clean
 
 setup: $(VENV)/.built
 
@@ -35,7 +35,20 @@ demo: setup
 	$(BIN)/broadbench leaderboard --jobs $(JOBS)
 	$(BIN)/broadbench report -o report
 
-test: setup browser test-rust test-python
+test: setup lint browser test-rust test-python
+
+# Form and types, checked before the tests (so CI fails on them); `make fmt` applies both formatters.
+lint: setup
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	cargo fmt --all --check
+	cargo clippy --workspace --all-targets --quiet -- -D warnings
+	$(BIN)/mypy
+
+fmt: setup
+	$(BIN)/ruff check --select I --fix .
+	$(BIN)/ruff format .
+	cargo fmt --all
 
 # Headless Chromium for tests/test_browser.py, from Debian (needs root, which CI has).
 browser:
