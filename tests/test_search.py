@@ -105,7 +105,7 @@ def _reference(R: np.ndarray, members: dict[str, tuple[str, ...]]) -> dict:
     """TAGP / ITOP / objectives / groups / LOTO / LOGO written as the definitions read."""
     S, T, _ = R.shape
     names = list(members)
-    mean = lambda s, m, ts: sum(R[s, t, m] for t in ts) / len(ts)  # noqa: E731
+    mean = lambda s, m, ts: sum(R[s, t, m] for t in ts) / len(ts)  # noqa: E731 - one line that reads as the definition
     s_best = min(range(S), key=lambda s: (mean(s, 0, range(T)), s))
     out = {
         "tagp": [mean(s_best, m, range(T)) for m in range(3)],

@@ -136,7 +136,7 @@ def test_put_block_writes_the_rows_put_writes(tmp_path):
             for (s, t), r, st, rs, rt in zip(pairs, rmse, status, reason, runtime, strict=True)
         ]
     )
-    strip = lambda rows: [{k: v for k, v in r.items() if k != "created_at"} for r in rows]  # noqa: E731
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "created_at"} for r in rows]  # noqa: E731 - a one-line helper local to this test
     assert strip(block.rows()) == strip(cells.rows())
     nulls = [r for r in block.rows() if r["status"] == "failed"]
     assert [(r["trial"], r["total_rmse_deg"], r["heading_rmse_deg"], r["runtime_s"]) for r in nulls] == [
