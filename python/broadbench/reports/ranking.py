@@ -11,7 +11,7 @@ from matplotlib.figure import Figure
 
 from broadbench import trials_note
 from broadbench.reports.style import DOUBLE_COLUMN_IN, NEUTRAL, SINGLE_COLUMN_IN, Palette, figure_style
-from broadbench.reports.tables import Interval, Table
+from broadbench.reports.tables import Cell, Interval, Table
 from broadbench.search.ranking import Ranking, RankStudy
 
 _AT = {"tagp": "TAGP setting", "itop": "per-trial optimum", "cv": "held-out (leave-one-trial-out) setting"}
@@ -160,7 +160,7 @@ def rank_table(r: Ranking, n_total: int, title: str = "Ranking") -> Table:
     index = {label: i for i, label in enumerate(r.labels)}
     tied = r.tied_with_leader()
     letters = {label: "".join(chr(97 + g) for g, grp in enumerate(r.groups) if label in grp) for label in r.labels}
-    rows = []
+    rows: list[list[Cell]] = []
     for label in r.order:
         i = index[label]
         finite = r.values_deg[i][np.isfinite(r.values_deg[i])]
@@ -203,14 +203,12 @@ def group_rank_table(study: RankStudy) -> Table:
     """Mean rank of every algorithm within each group, with the group's Friedman p and best algorithm."""
     assert study.overall is not None
     order = study.overall.order
-    rows = []
+    rows: list[list[Cell]] = []
     for name, gr in study.groups.items():
         mean = dict(zip(gr.labels, gr.mean_rank, strict=True))
         small = any(n.startswith("too few trials") for n in gr.notes)
-        rows.append(
-            [name, len(gr.trial_names), _p(gr.friedman["p"]), gr.order[0], "yes" if small else "no"]
-            + [float(mean[label]) for label in order]
-        )
+        row: list[Cell] = [name, len(gr.trial_names), _p(gr.friedman["p"]), gr.order[0], "yes" if small else "no"]
+        rows.append(row + [float(mean[label]) for label in order])
     return Table(
         "Mean rank per trial group",
         ["group", "trials", "Friedman p", "best", "too few trials", *order],

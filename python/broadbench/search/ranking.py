@@ -71,14 +71,11 @@ def friedman(ranks: np.ndarray) -> dict:
 def holm(pvalues: list[float | None]) -> list[float | None]:
     """Holm's step-down adjusted p-values, in the input order; ``None`` (no test) stays ``None`` and
     does not count towards the number of hypotheses."""
-    tested = [i for i, p in enumerate(pvalues) if p is not None]
+    tested = {i: p for i, p in enumerate(pvalues) if p is not None}
     m = len(tested)
-    order = sorted(tested, key=lambda i: pvalues[i])
     adjusted: list[float | None] = [None] * len(pvalues)
     running = 0.0
-    for position, i in enumerate(order):
-        p = pvalues[i]
-        assert p is not None
+    for position, (i, p) in enumerate(sorted(tested.items(), key=lambda item: item[1])):
         # Monotone: an adjusted p is never below the one of a smaller raw p.
         running = max(running, min(1.0, (m - position) * p))
         adjusted[i] = running
@@ -324,7 +321,7 @@ def per_trial_values(entry: RankEntry, names: list[str], metric: Metric, at: str
         s, _, _ = best_common(tune, ok)
         return (R[s, :, m], ok[s]) if s is not None else (np.full(len(names), np.nan), np.zeros(len(names), bool))
     if at == "itop":
-        has = ok.any(axis=0)
+        has = np.asarray(ok.any(axis=0))
         return np.where(has, np.min(np.where(ok, R[:, :, m], np.inf), axis=0), np.nan), has
     if at == "cv":
         values, good = np.full(len(names), np.nan), np.zeros(len(names), bool)
