@@ -4,8 +4,10 @@ all through the store, all returning the same :class:`SearchSummary`."""
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -73,7 +75,7 @@ def search(
     jobs: int = 1,
     scheduler: str | None = None,
     progress: bool = False,
-    groups: list[Group] = (),
+    groups: Sequence[Group] = (),
     n_trials_total: int | None = None,
     optimize: bool = False,
     refine: bool = False,
@@ -103,7 +105,7 @@ def search(
         raise SelectionError(f"algorithm '{algorithm}' has no parameters to optimise", hint="run a plain search")
     if budget is not None and budget < 1:
         raise SelectionError(f"--budget {budget} must be at least 1")
-    options = {
+    options: dict[str, Any] = {
         "jobs": jobs,
         "scheduler": scheduler,
         "progress": progress,
@@ -191,7 +193,7 @@ class _Box:
 
     def value(self, u) -> dict[str, float]:
         out = {}
-        for n, lo, hi, lg, x in zip(self.names, self.lo, self.hi, self.log, np.clip(u, 0, 1)):
+        for n, lo, hi, lg, x in zip(self.names, self.lo, self.hi, self.log, np.clip(u, 0, 1), strict=True):
             v = math.exp(math.log(lo) + x * (math.log(hi) - math.log(lo))) if lg else lo + x * (hi - lo)
             out[n] = float(f"{min(max(v, lo), hi):.8g}")  # 8 digits: readable keys, far below any RMSE effect
         return out
@@ -204,7 +206,7 @@ class _Box:
                 else (setting[n] - lo) / (hi - lo)
                 if hi > lo
                 else 0.0
-                for n, lo, hi, lg in zip(self.names, self.lo, self.hi, self.log)
+                for n, lo, hi, lg in zip(self.names, self.lo, self.hi, self.log, strict=True)
             ]
         )
 
@@ -215,7 +217,7 @@ def _box(algo: Algorithm, bounds: dict[str, tuple[float, float]]) -> _Box:
     return _Box(names, tuple(bounds[n][0] for n in names), tuple(bounds[n][1] for n in names), log)
 
 
-def _objective(runner: _Runner, box: _Box, metric: Metric, budget: int, trace: list):
+def _objective(runner: _Runner, box: _Box | _Fixed, metric: Metric, budget: int, trace: list):
     index = METRICS.index(metric)
 
     def f(u) -> float:
@@ -280,8 +282,8 @@ def _optimize(
         "budget": budget,
         "seed": seed,
         "n_evaluated": len(trace),
-        "bounds": {n: [lo, hi] for n, lo, hi in zip(box.names, box.lo, box.hi)},
-        "log_scaled": [n for n, lg in zip(box.names, box.log) if lg],
+        "bounds": {n: [lo, hi] for n, lo, hi in zip(box.names, box.lo, box.hi, strict=True)},
+        "log_scaled": [n for n, lg in zip(box.names, box.log, strict=True) if lg],
     }
 
 
@@ -309,7 +311,7 @@ def _refine(runner: _Runner, algo: Algorithm, grid: dict[str, list[float]], budg
         "budget": budget,
         "start": start,
         "n_evaluated": len(trace),
-        "bounds": {n: [lo, hi] for n, lo, hi in zip(box.names, box.lo, box.hi)},
+        "bounds": {n: [lo, hi] for n, lo, hi in zip(box.names, box.lo, box.hi, strict=True)},
     }
 
 
