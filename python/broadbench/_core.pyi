@@ -91,3 +91,23 @@ def mahony_grid(
     isa: str = "auto",
     threads: int | None = None,
 ) -> npt.NDArray[np.float64]: ...
+
+PLUGIN_ABI_VERSION: int
+PLUGIN_MAX_PARAMS: int
+# (init address, step address, sizeof(bb_real), state bytes) of a loaded C plugin.
+_PluginDescriptor = tuple[int, int, int, int]
+
+def plugin_grid(
+    trials: list[_GridTrial],
+    plugin: _PluginDescriptor,
+    params: npt.NDArray[np.float64],
+    threads: int | None = None,
+) -> tuple[npt.NDArray[np.float64], list[str]]: ...
+def plugin_run(
+    gyr: npt.NDArray[np.float64],
+    acc: npt.NDArray[np.float64],
+    mag: npt.NDArray[np.float64],
+    rate: float,
+    plugin: _PluginDescriptor,
+    params: list[float],
+) -> npt.NDArray[np.float64]: ...

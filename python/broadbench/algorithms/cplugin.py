@@ -285,13 +285,12 @@ def _open(library: Path, name: str, version: str) -> CPlugin:
     if info.dims not in (6, 9):
         raise SelectionError(f"declares dims = {info.dims}, expected 9 (gyr+acc+mag) or 6 (gyr+acc)", where=where)
     params = _read_params(info, where)
-    addr = ctypes.cast
-    descriptor = (
-        addr(symbols["broadbench_init"], ctypes.c_void_p).value,
-        addr(symbols["broadbench_step"], ctypes.c_void_p).value,
-        int(info.real_size),
-        int(info.state_size),
-    )
+
+    def addr(symbol: str) -> int:
+        # A resolved symbol is never NULL; the binding rejects 0 anyway.
+        return ctypes.cast(symbols[symbol], ctypes.c_void_p).value or 0
+
+    descriptor = (addr("broadbench_init"), addr("broadbench_step"), int(info.real_size), int(info.state_size))
     return CPlugin(
         name,
         library,
