@@ -249,6 +249,130 @@ def peers(data_dir: str) -> list[dict]:
     ]
 
 
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+C_PORTS = {"madgwick": EXAMPLES / "plugins" / "madgwick_xio.c", "mahony": EXAMPLES / "plugins" / "mahony_xio.c"}
+
+
+def c_plugin_rows(data_dir: str, quick: bool) -> list[dict]:
+    """(e) C plugins (x-io's filters in C, float32) against the built-in kernels, same run: per-core
+    rates, the paper's grids through evaluate_grid, the end-to-end 30-β search on a cold compile
+    cache, and the README's complementary filter in C against the pure-Python class."""
+    from broadbench.algorithms import cplugin
+
+    if shutil.which("cc") is None:
+        return [_c_row("skipped", "", float("nan"), "", "no C compiler (cc) on this machine")]
+    trials = Dataset.open(data_dir).trials()
+    n_samples = sum(t.n_samples for t in trials)
+    rows = []
+    for name, source in C_PORTS.items():
+        plugin = cplugin.load_plugin(str(source))  # compiled outside the timings
+        builtin = madgwick_grid if name == "madgwick" else mahony_grid
+
+        def cpu(fn, n, repeat=3, name=name):
+            return min(timed(lambda: fn(settings_for(name, n)))[1] for _ in range(repeat))
+
+        def ours(st, plugin=plugin):
+            # In this process (not the crash-isolating child) so that its CPU time is counted.
+            return cplugin.grid(plugin, trials, st, isolate=False, threads=1)
+
+        def scalar(st, builtin=builtin):
+            return builtin(trials, "xio", st, isa="scalar", threads=1)
+
+        lo, hi = 4, 12 if quick else 32
+        per = {k: (cpu(f, hi) - cpu(f, lo)) / (hi - lo) for k, f in (("c", ours), ("scalar", scalar))}
+        prep = cpu(scalar, lo) - lo * per["scalar"]
+        one = n_samples / (cpu(scalar, 1) - prep)
+        rate = n_samples / per["c"]
+        rows.append(
+            _c_row(
+                f"{name} as a C plugin ({source.name}, float32)",
+                "1 core, blocks of 4 settings, exact metric",
+                rate / 1e6,
+                "M steps/s",
+                f"{rate / one:.0%} of the built-in scalar kernel's one-setting rate ({one / 1e6:.1f} M); "
+                f"scalar kernel, 4 interleaved: {n_samples / per['scalar'] / 1e6:.1f} M",
+            )
+        )
+        settings = expand_grid(GRIDS[name])
+        full = len(settings)
+        if quick and name == "mahony":
+            settings = settings[:: full // 164]
+        for label, algo, variant in (("built-in", name, "xio"), ("C plugin", plugin.name, None)):
+            wall, _ = timed(lambda: evaluate_grid(trials, algo, settings, variant=variant))  # noqa: B023
+            scaled = wall * full / len(settings)
+            rows.append(
+                _c_row(
+                    f"{name} paper grid, {label}",
+                    f"{full} settings, all cores, evaluate_grid"
+                    + ("" if len(settings) == full else f" (measured on {len(settings)}, scaled)"),
+                    scaled,
+                    "s wall",
+                    f"{full * n_samples / scaled / 1e6:.0f} M steps/s",
+                )
+            )
+    rows += _c_search_cold(data_dir)
+    rows += _c_complementary(trials)
+    return rows
+
+
+def _c_row(what, mode, value, unit, ratio="") -> dict:
+    return {"item": "(e) C plugins", "what": what, "mode": mode, "value": value, "unit": unit, "ratio": ratio}
+
+
+def _c_search_cold(data_dir: str) -> list[dict]:
+    """``broadbench search madgwick_xio.c`` (its declared 30-β grid) end to end with a fresh store, the
+    plugin's compiled library removed from the cache first (the trial cache stays warm)."""
+    from broadbench.algorithms import cplugin
+
+    source = C_PORTS["madgwick"]
+    library, _ = cplugin.compile_source(source)
+    shutil.rmtree(library.parent)
+    compile_s, _ = timed(lambda: cplugin.compile_source(source))
+    shutil.rmtree(library.parent)
+    exe = shutil.which("broadbench") or str(Path(sys.executable).parent / "broadbench")
+    rows = []
+    for cache in ("cold", "warm"):
+        with tempfile.TemporaryDirectory() as tmp:
+            cmd = [exe, "search", str(source), "--data", data_dir, "--store", str(Path(tmp) / "s.sqlite"), "--json"]
+            start = time.perf_counter()
+            proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+            wall = time.perf_counter() - start
+        rows.append(
+            _c_row(
+                "broadbench search <C Madgwick> 30 β",
+                f"end to end, fresh store, {cache} compile cache",
+                wall if proc.returncode == 0 else float("nan"),
+                "s wall",
+                (f"compile alone {compile_s:.2f} s" if cache == "cold" else "")
+                if proc.returncode == 0
+                else f"failed: {proc.stderr.strip()[-80:]}",
+            )
+        )
+    return rows
+
+
+def _c_complementary(trials) -> list[dict]:
+    """The README's complementary filter in C (examples/cf.c) against the pure-Python class, per sample."""
+    from broadbench.algorithms import cplugin
+
+    t = next(t for t in trials if t.name.startswith("24"))
+    plugin = cplugin.load_plugin(str(EXAMPLES / "cf.c"))
+    c = min(timed(lambda: cplugin.grid(plugin, [t], [{"gain": 1.0}], isolate=False, threads=1))[1] for _ in range(3))
+    rows = [
+        _c_row(
+            "README complementary filter, C plugin",
+            f"{t.name}, {t.n_samples} samples, 1 core",
+            c / t.n_samples * 1e9,
+            "ns/sample",
+        )
+    ]
+    cls = EXAMPLES / "cf_class.py"
+    if cls.is_file():
+        py = timed(lambda: get(f"{cls}:Complementary").estimate(t, gain=1.0))[1] / t.n_samples
+        rows[0]["ratio"] = f"{py / (c / t.n_samples):.0f}× the pure-Python class ({py * 1e9:.0f} ns/sample)"
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, help="also write the rows as JSON")
@@ -260,6 +384,7 @@ def main() -> None:
     rows = kernel_rates(trials, args.quick)
     grid_rows, walls = grid_walls(str(ds.root), args.quick)
     rows += grid_rows + baseline(str(ds.root), walls, args.quick) + peers(str(ds.root))
+    rows += c_plugin_rows(str(ds.root), args.quick)
     load = os.getloadavg()
     machine = (
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, lane ISA {_core.cpu_isa()}; "

@@ -1,10 +1,4 @@
-/*
- * The README's complementary filter (examples/cf_class.py as a pure-Python class, cf_numba.py
- * in numba) written in C: the gyroscope integrated, pulled towards the accelerometer's up and
- * the magnetometer's east with one gain, in float64.
- *
- *   broadbench search examples/plugins/complementary.c --grid gain=0.1:3.0:0.1
- */
+/* The same filter as cf_class.py, in C against broadbench's plugin ABI (float64). */
 #include "broadbench_plugin.h"
 
 #include <math.h>
