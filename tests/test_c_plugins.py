@@ -201,3 +201,27 @@ def test_cli_eval_search_and_flags(tmp_path, cache, capsys, data_dir):
     assert run(["eval", bad, *common]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "bad.c" in err and "error" in err
+
+
+def readme_c_section() -> str:
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    start = text.index("**C plugins.**")
+    return text[start : text.index("\n## ", start)]
+
+
+def test_readme_c_tier_runs_as_written(tmp_path, cache, monkeypatch, capsys, data_dir):
+    """The README's cf.c is examples/cf.c, and its commands run from the folder holding it."""
+    import re
+
+    section = readme_c_section()
+    source = re.search(r"```c\n// cf\.c\n(.*?)```", section, re.S).group(1)
+    assert source == (EXAMPLES.parent / "cf.c").read_text(encoding="utf-8")
+    (tmp_path / "cf.c").write_text(source)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("BROADBENCH_DATA", str(data_dir))
+    for line in re.search(r"```sh\n(.*?)```", section, re.S).group(1).strip().splitlines():
+        argv = line.split()[1:]
+        if "--trials" not in argv:
+            argv += ["--trials", "02"]  # the search, on one trial to keep the test short
+        assert run([*argv, "--json"]) == 0, argv
+        capsys.readouterr()
