@@ -258,7 +258,13 @@ def _kernel_block(algo, variant: str, trials: list[Trial], settings: list[dict])
     status = np.full(shape[:2], OK, dtype=object)
     reasons: dict[tuple[int, int], str] = {}
     try:
-        rmse = np.asarray(algo.grid_kernel(trials, variant, settings), dtype=float)
+        rmse = algo.grid_kernel(trials, variant, settings)
+        if isinstance(rmse, tuple):  # (rmse, reasons of the cells that failed)
+            rmse, failed = rmse
+            for cell, reason in failed.items():
+                status[cell] = FAILED
+                reasons[cell] = reason
+        rmse = np.asarray(rmse, dtype=float)
         if rmse.shape != shape:
             raise ValueError(f"grid_kernel returned shape {rmse.shape}, expected {shape}")
     except Exception as e:

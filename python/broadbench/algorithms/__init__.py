@@ -3,6 +3,7 @@
 ``get(name).estimate(trial, variant=..., **params)`` returns (N, 4) sensor-to-ENU quaternions.
 """
 
+from broadbench.algorithms.numba_plugin import numba_filter
 from broadbench.algorithms.plugins import algorithm
 from broadbench.algorithms.registry import algorithm_names, catalog, get, register
 from broadbench.algorithms.spec import Algorithm, Param
@@ -15,4 +16,4 @@ from broadbench.algorithms import kalman as _kalman  # noqa: F401  (registration
 from broadbench.algorithms import complementary as _complementary  # noqa: F401  (registration side effect)
 # isort: on
 
-__all__ = ["Algorithm", "Param", "algorithm", "algorithm_names", "catalog", "get", "register"]
+__all__ = ["Algorithm", "Param", "algorithm", "algorithm_names", "catalog", "get", "numba_filter", "register"]

@@ -76,12 +76,16 @@ class Algorithm:
     runs_in: RunsIn = "python"
     version: str = "1"
     # Optional fused kernel: (trials, variant, settings: list[dict]) -> (S, T, 3) RMSE in rad,
-    # computing every setting on every trial without materialising trajectories.
+    # computing every setting on every trial without materialising trajectories; it may also return
+    # (rmse, {(setting, trial): reason}) to fail single cells.
     grid_kernel: Callable | None = field(default=None, repr=False)
     dims: Dims | None = None
     variant_dims: Mapping[str, Dims] = field(default_factory=dict)
     slow: bool = False
     source: str = ""
+    # The estimator releases the GIL for its work (numba nogil code, C extensions such as vqf): the
+    # engine may then run its cells on threads instead of processes.
+    releases_gil: bool = False
 
     def __post_init__(self):
         if self.dims is None:
@@ -141,4 +145,5 @@ class Algorithm:
             ],
             "params": [p.to_json() for p in self.params],
             "fused_grid_kernel": self.grid_kernel is not None,
+            "releases_gil": self.releases_gil,
         }
