@@ -5,7 +5,11 @@ from __future__ import annotations
 
 import importlib
 import importlib.metadata
+import json
+import os
 import re
+import shlex
+import subprocess
 import sys
 import textwrap
 from pathlib import Path
@@ -215,16 +219,31 @@ def readme_example() -> tuple[str, str]:
     return code, shell
 
 
+def console_script(argv: list[str], cwd: Path, data: Path) -> subprocess.CompletedProcess:
+    """The installed ``broadbench`` command in ``cwd``, as a user's shell runs it: no PYTHONPATH."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"} | {"BROADBENCH_DATA": str(data)}
+    exe = Path(sys.executable).with_name("broadbench")
+    return subprocess.run([str(exe), *argv], cwd=cwd, env=env, capture_output=True, text=True, timeout=300, check=False)
+
+
 def test_readme_plugin_example_runs(plugin_dir, dataset, capsys):
     code, shell = readme_example()
     write_module(plugin_dir, "mymodule", code)
-    commands = [line.split() for line in shell.strip().splitlines() if line.startswith("broadbench ")]
+    commands = [shlex.split(line) for line in shell.strip().splitlines() if line.startswith("broadbench ")]
     assert commands, "the README shows the commands it runs"
+    # Run from the folder that holds mymodule.py, exactly as the README says.
     for argv in commands:
-        argv = argv[1:] + ["--data", str(dataset.root), "--trials", "02"]
-        if argv[0] == "search":
-            argv += ["--store", str(plugin_dir / "results.sqlite")]
-        assert run(argv) == 0, argv
+        out = console_script([*argv[1:], "--trials", "02"], plugin_dir, dataset.root)
+        assert out.returncode == 0, (argv, out.stderr)
+    assert (plugin_dir / "broadbench-results.sqlite").exists()  # the search stored its cells there
+    # The same as path/to/file.py:function, from elsewhere.
+    elsewhere = plugin_dir / "elsewhere"
+    elsewhere.mkdir()
+    out = console_script(
+        ["eval", "../mymodule.py:estimate", "--param", "tau=0.2", "--trials", "02", "--json"], elsewhere, dataset.root
+    )
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["n_trials"] == 1
     # The library path gives the same numbers as calling the function and scoring it by hand.
     trial = dataset.trials("02")[0]
     import mymodule

@@ -20,8 +20,11 @@ from __future__ import annotations
 import hashlib
 import importlib
 import inspect
+import os
+import sys
 from collections.abc import Callable, Iterable
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -177,16 +180,10 @@ def _source_version(obj) -> str:
 
 def resolve_reference(reference: str, register: Callable[[Algorithm], Algorithm]) -> Algorithm:
     """Imports ``package.module:attribute`` and registers it under the reference (or its decorated name)."""
-    module_name, _, attr = reference.partition(":")
+    module_name, _, attr = reference.rpartition(":")
     if not module_name or not attr:
         raise SelectionError(f"plugin reference '{reference}' is not module:attribute", hint="e.g. mymodule:estimate")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as e:
-        raise SelectionError(
-            f"plugin module '{module_name}' cannot be imported ({e})",
-            hint="install it or run from the folder that holds it (it must be on sys.path)",
-        ) from None
+    module = _import_plugin_module(module_name)
     obj = module
     for part in attr.split("."):
         if not hasattr(obj, part):
@@ -195,6 +192,36 @@ def resolve_reference(reference: str, register: Callable[[Algorithm], Algorithm]
     algo = as_algorithm(obj, reference)
     # Registered under the reference so that results are labelled as the user asked for them.
     return register(algo if algo.name == reference else replace(algo, name=reference))
+
+
+def _import_plugin_module(module_name: str):
+    """``package.module`` from the working directory or the installed packages, or ``path/file.py``.
+
+    The ``broadbench`` console script does not have the working directory on ``sys.path`` (``python
+    -m`` would), so it is added, as is a ``file.py``'s folder; the module then has a plain name,
+    which process-pool and Dask workers (started from the same folder) import again."""
+    if module_name.endswith(".py"):
+        path = Path(module_name).resolve()
+        if not path.is_file():
+            raise SelectionError(f"plugin file '{module_name}' does not exist", hint="give path/to/file.py:function")
+        folder, module_name = str(path.parent), path.stem
+    else:
+        folder, path = os.getcwd(), None
+    if folder not in sys.path:
+        sys.path.insert(0, folder)
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as e:
+        raise SelectionError(
+            f"plugin module '{module_name}' cannot be imported ({e})",
+            hint="install it or run from the folder that holds it, or give path/to/file.py:function",
+        ) from None
+    if path is not None and Path(getattr(module, "__file__", "") or "").resolve() != path:
+        raise SelectionError(
+            f"plugin file '{path}' is shadowed by the module '{module_name}' at {module.__file__}",
+            hint="rename the file",
+        )
+    return module
 
 
 def load_entry_points(register: Callable[[Algorithm], Algorithm]) -> dict[str, str]:
