@@ -157,3 +157,54 @@ def test_dask_run_matches_the_local_run(dataset, tmp_path):
         remote = run_grid(trials, "numba-mahony", grid, scheduler=c.scheduler_address)
     assert remote.computed == 8
     np.testing.assert_array_equal(remote.grid.rmse_deg, local.rmse_deg)
+
+
+SEEN: list[tuple[int, int]] = []
+
+
+def _recording_triad(trial, variant, params):
+    import threading
+
+    from broadbench.algorithms.baselines import triad
+
+    SEEN.append((os.getpid(), threading.get_ident()))
+    return triad(trial, "default", {})
+
+
+@pytest.mark.parametrize("releases_gil", [True, False])
+def test_gil_free_algorithms_run_on_threads_of_this_process(dataset, releases_gil):
+    from broadbench.algorithms import Algorithm, Param, register
+
+    name = f"recording-triad-{releases_gil}"
+    register(
+        Algorithm(
+            name,
+            "TRIAD that records where it ran (test)",
+            _recording_triad,
+            (Param("tau", 0.1),),
+            runs_in="plugin",
+            releases_gil=releases_gil,
+        )
+    )
+    SEEN.clear()
+    grid = run_grid(dataset.trials("2,3"), name, {"tau": [0.1, 0.2]}, jobs=2).grid
+    assert (grid.status == "ok").all()
+    # Process-pool workers record in their own memory, so this process sees nothing from them.
+    assert len(SEEN) == (4 if releases_gil else 0)
+    assert {pid for pid, _ in SEEN} <= {os.getpid()}
+
+
+def test_a_slow_python_plugin_gets_one_estimate_naming_the_fast_routes(dataset, monkeypatch, capsys):
+    import search_plugins  # noqa: F401  (registers lowpass_triad)
+    from broadbench.algorithms import plugins
+
+    monkeypatch.setattr(plugins, "SLOW_RUN_S", 0.0)
+    monkeypatch.setattr(plugins, "_noted", set())
+    trials = dataset.trials("2,3")
+    run_grid(trials, "lowpass_triad", {"tau": [0.1, 0.2]})
+    err = capsys.readouterr().err
+    assert err.count("note: lowpass_triad runs at Python speed") == 1
+    assert "these 4 cells need about" in err and "@numba_filter" in err and "myfilter.c" in err
+    run_grid(trials, "lowpass_triad", {"tau": [0.3]})  # once per algorithm
+    run_grid(trials, "numba-mahony", {"Kp": [0.5]})  # compiled plugins are fast: no note
+    assert "note:" not in capsys.readouterr().err

@@ -33,6 +33,9 @@ from broadbench.errors import SelectionError
 
 ENTRY_POINT_GROUP = "broadbench.algorithms"
 _ATTR = "__broadbench_algorithm__"
+SLOW_RUN_S = 60.0
+"""A pure-Python plugin's run estimated longer than this gets one note naming the fast routes."""
+_noted: set[str] = set()
 
 
 def algorithm(
@@ -237,3 +240,41 @@ def load_entry_points(register: Callable[[Algorithm], Algorithm]) -> dict[str, s
             continue
         register(algo if algo.name == ep.name else replace(algo, name=ep.name))
     return broken
+
+
+class SpeedNote:
+    """Estimates a pure-Python plugin's run from its first cells (one per worker) and, when it would
+    take longer than :data:`SLOW_RUN_S`, says so once per algorithm and process on stderr, naming the
+    numba and C routes."""
+
+    def __init__(self, algo: Algorithm, n_cells: int, workers: int):
+        self.name, self.n_cells, self.workers = algo.name, n_cells, max(1, workers)
+        self.active = algo.runs_in == "plugin" and algo.grid_kernel is None and algo.name not in _noted
+        self.done, self.busy = 0, 0.0
+
+    def add(self, runtimes_s: Iterable[float]) -> None:
+        if not self.active:
+            return
+        for r in runtimes_s:
+            self.done, self.busy = self.done + 1, self.busy + (r if np.isfinite(r) else 0.0)
+        if self.done < min(self.workers, self.n_cells):
+            return
+        self.active = False
+        estimate = self.busy / self.done * self.n_cells / min(self.workers, self.n_cells)
+        if estimate > SLOW_RUN_S:
+            _noted.add(self.name)
+            print(
+                f"note: {self.name} runs at Python speed ({self.busy / self.done:.1f} s per setting and trial): "
+                f"these {self.n_cells} cells need about {_duration(estimate)} on {self.workers} worker(s). "
+                "Written as a numba plugin (@numba_filter) or in C (broadbench search myfilter.c) the same "
+                'filter runs in seconds: see the README, "Your own filter, fast".',
+                file=sys.stderr,
+            )
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"

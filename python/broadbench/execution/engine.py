@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from broadbench.algorithms import get
+from broadbench.algorithms.plugins import SpeedNote
 from broadbench.data.dataset import Group
 from broadbench.errors import SelectionError
 from broadbench.evaluation import MISSING, OK, GridResult, expand_grid
@@ -173,12 +174,14 @@ def run_grid(
 
     # The result is what was found plus each chunk as it lands: no second lookup (~0.3 s a grid).
     where = {_key(c): (srows, tcols) for c, srows, tcols in chunks}
+    note = SpeedNote(algo, n_missing, 1 if jobs == 1 or scheduler else jobs)
     with _progress(progress, n_missing, f"{algorithm}:{variant}") as advance:
 
         def land(result: ChunkResult) -> None:
             _store(store, result, algo.version)
             _fill(found, *where[_key(result.chunk)], result)
             advance(result.chunk.n_cells)
+            note.add(result.runtime_s)
 
         todo = [c for c, _, _ in chunks]
         if scheduler:
@@ -191,7 +194,7 @@ def run_grid(
         elif pool is not None:
             _drain(pool, todo, land)
         else:
-            with worker_pool(jobs, trials) as fresh:
+            with worker_pool(jobs, trials, threads=algo.releases_gil) as fresh:
                 _drain(fresh, todo, land)
 
     found.n_trials_total = n_trials_total or _total(trials)
@@ -205,9 +208,15 @@ def _total(trials: list) -> int:
 
 
 @contextmanager
-def worker_pool(jobs: int, trials: list) -> Iterator[Executor]:
-    """A process pool whose forked workers inherit the already loaded ``trials``."""
+def worker_pool(jobs: int, trials: list, threads: bool = False) -> Iterator[Executor]:
+    """A process pool whose forked workers inherit the already loaded ``trials``; with ``threads``
+    (algorithms that release the GIL, ``Algorithm.releases_gil``) a thread pool in this process,
+    which needs no pickling and no worker start-up."""
     prime(trials)
+    if threads:
+        with ThreadPoolExecutor(max_workers=jobs) as pool:
+            yield pool
+        return
     with ProcessPoolExecutor(max_workers=jobs, initializer=_ignore_sigint) as pool:
         yield pool
 

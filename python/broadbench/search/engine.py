@@ -116,7 +116,7 @@ def search(
     with ExitStack() as stack:
         if jobs > 1 and scheduler is None and algo.grid_kernel is None:
             # One pool for every step of the search, not one per optimiser step.
-            options["pool"] = stack.enter_context(worker_pool(jobs, trials))
+            options["pool"] = stack.enter_context(worker_pool(jobs, trials, threads=algo.releases_gil))
         if optimize:
             info.update(
                 mode="optimize", **_optimize(runner, algo, grid_items, budget or DEFAULT_BUDGET, seed, objective)
