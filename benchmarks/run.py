@@ -249,6 +249,192 @@ def peers(data_dir: str) -> list[dict]:
     ]
 
 
+ROOT = Path(__file__).resolve().parents[1]
+NUMBA_PORTS = {  # x-io ports written as numba plugins (float64), and the built-in they reproduce
+    "madgwick": (f"{ROOT / 'tests' / 'numba_filters.py'}:Madgwick", "fixed64"),
+    "mahony": (f"{ROOT / 'tests' / 'numba_filters.py'}:Mahony", "f64"),
+}
+
+
+def numba_plugin_rows(data_dir: str, quick: bool) -> list[dict]:
+    """(e) numba plugins against the built-in kernels, same run: per-core rates, the paper's grids,
+    the end-to-end search on a cold and a warm compile cache, threads against processes, and the
+    README's complementary filter as a pure-Python class against the same filter in numba."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return [
+            {
+                "item": "(e) numba plugins",
+                "what": "skipped",
+                "mode": "",
+                "value": float("nan"),
+                "unit": "",
+                "ratio": "numba is not installed (pip install 'broadbench[numba]')",
+            }
+        ]
+    trials = Dataset.open(data_dir).trials()
+    n_samples = sum(t.n_samples for t in trials)
+    rows = []
+
+    def row(what, mode, value, unit, ratio=""):
+        rows.append(
+            {"item": "(e) numba plugins", "what": what, "mode": mode, "value": value, "unit": unit, "ratio": ratio}
+        )
+
+    for name, (ref, variant) in NUMBA_PORTS.items():
+        plugin = get(ref).grid_kernel.plugin
+        plugin.driver()  # compiled (or loaded from the cache) outside the timings
+        builtin = madgwick_grid if name == "madgwick" else mahony_grid
+
+        def cpu(fn, n, repeat=3, name=name):
+            return min(timed(lambda: fn(settings_for(name, n)))[1] for _ in range(repeat))
+
+        def ours(st, plugin=plugin):
+            return plugin.grid(trials, st, threads=1)
+
+        def scalar(st, builtin=builtin, variant=variant):
+            return builtin(trials, variant, st, isa="scalar", threads=1)
+
+        lo, hi = 4, 12 if quick else 32
+        per = {k: (cpu(f, hi) - cpu(f, lo)) / (hi - lo) for k, f in (("numba", ours), ("scalar", scalar))}
+        prep = cpu(scalar, lo) - lo * per["scalar"]
+        one = n_samples / (cpu(scalar, 1) - prep)
+        rate = n_samples / per["numba"]
+        row(
+            f"{name} as a numba plugin ({variant} port)",
+            "1 core, blocks of 4 settings",
+            rate / 1e6,
+            "M steps/s",
+            f"{rate / one:.0%} of the built-in scalar kernel's one-setting rate ({one / 1e6:.1f} M); "
+            f"scalar kernel, 4 interleaved: {n_samples / per['scalar'] / 1e6:.1f} M",
+        )
+        grid = GRIDS[name]
+        settings = expand_grid(grid)
+        if quick and name == "mahony":
+            settings = settings[:: len(settings) // 164]
+        for label, algo, var in (("built-in", name, variant), ("numba plugin", ref, None)):
+            wall, _ = timed(lambda: evaluate_grid(trials, algo, settings, variant=var))  # noqa: B023
+            full = wall * len(expand_grid(grid)) / len(settings)
+            row(
+                f"{name} paper grid, {label}",
+                f"{len(expand_grid(grid))} settings, all cores, evaluate_grid"
+                + ("" if len(settings) == len(expand_grid(grid)) else f" (measured on {len(settings)}, scaled)"),
+                full,
+                "s wall",
+                f"{len(expand_grid(grid)) * n_samples / full / 1e6:.0f} M steps/s",
+            )
+    exe = shutil.which("broadbench") or str(Path(sys.executable).parent / "broadbench")
+    ref = NUMBA_PORTS["madgwick"][0]
+    key = get(ref).grid_kernel.plugin.key
+    from broadbench.algorithms.numba_plugin import cache_root
+
+    for cache in ("cold", "warm"):
+        if cache == "cold":  # this plugin's driver and machine code removed: compiled in the run
+            for f in [*cache_root().glob(f"bb_numba_{key}*"), *cache_root().glob(f"__pycache__/bb_numba_{key}*")]:
+                f.unlink()
+        with tempfile.TemporaryDirectory() as tmp:
+            cmd = [
+                exe,
+                "search",
+                ref,
+                "--grid",
+                "beta=0.01:0.30:0.01",
+                "--data",
+                data_dir,
+                "--store",
+                str(Path(tmp) / "s.sqlite"),
+                "--json",
+            ]
+            start = time.perf_counter()
+            proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+            wall = time.perf_counter() - start
+        row(
+            "broadbench search <numba Madgwick> 30 β",
+            f"end to end, fresh store, {cache} compile cache",
+            wall if proc.returncode == 0 else float("nan"),
+            "s wall",
+            "" if proc.returncode == 0 else f"failed: {proc.stderr.strip()[-80:]}",
+        )
+    rows += _threads_vs_processes(trials)
+    rows += _complementary_tiers(trials)
+    return rows
+
+
+def _threads_vs_processes(trials) -> list[dict]:
+    """Per-cell execution (no fused kernel) of a GIL-free numba plugin and of vqf, on a pool of
+    2 threads against 2 processes."""
+    from dataclasses import replace
+
+    from broadbench.algorithms import register
+    from broadbench.execution import run_grid
+
+    cases = [
+        (
+            "numba Madgwick, estimator only",
+            replace(get(NUMBA_PORTS["madgwick"][0]), grid_kernel=None),
+            {"beta": [0.05, 0.1, 0.15, 0.2]},
+        )
+    ]
+    try:
+        import vqf  # noqa: F401
+
+        cases.append(("vqf 9D", get("vqf"), {"tauAcc": [1.0, 3.0], "tauMag": [3.0, 9.0]}))
+    except ImportError:
+        pass
+    rows = []
+    for label, algo, grid in cases:
+        walls = {}
+        for pool in ("threads", "processes"):
+            name = f"bench-{pool}-{algo.name}"
+            register(replace(algo, name=name, releases_gil=pool == "threads"))
+            walls[pool], _ = timed(lambda: run_grid(trials, name, grid, jobs=2))  # noqa: B023
+        for pool, wall in walls.items():
+            rows.append(
+                {
+                    "item": "(e) threads or processes",
+                    "what": label,
+                    "mode": f"2 {pool}, {len(expand_grid(grid)) * len(trials)} cells",
+                    "value": wall,
+                    "unit": "s wall",
+                    "ratio": "" if pool == "processes" else f"{walls['processes'] / wall:.2f}× processes",
+                }
+            )
+    return rows
+
+
+def _complementary_tiers(trials) -> list[dict]:
+    """The README's complementary filter: the pure-Python class against the numba plugin, per sample."""
+    t = next(t for t in trials if t.name.startswith("24"))
+    tiers = {
+        "pure-Python class": f"{ROOT / 'examples' / 'cf_class.py'}:Complementary",
+        "numba plugin": f"{ROOT / 'examples' / 'cf_numba.py'}:Complementary",
+    }
+    per_sample = {}
+    for label, ref in tiers.items():
+        algo = get(ref)
+        if algo.grid_kernel is not None:
+            algo.grid_kernel.plugin.driver()
+            cpu = min(
+                timed(lambda: algo.grid_kernel([t], "default", [{"gain": 1.0}], threads=1))[1]  # noqa: B023
+                for _ in range(3)
+            )
+        else:
+            cpu = timed(lambda: algo.estimate(t, gain=1.0))[1]  # noqa: B023
+        per_sample[label] = cpu / t.n_samples
+    return [
+        {
+            "item": "(e) your own filter, fast",
+            "what": f"README complementary filter, {label}",
+            "mode": f"{t.name}, {t.n_samples} samples, 1 core",
+            "value": v * 1e9,
+            "unit": "ns/sample",
+            "ratio": "" if label.startswith("pure") else f"{per_sample['pure-Python class'] / v:.0f}× the class",
+        }
+        for label, v in per_sample.items()
+    ]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, help="also write the rows as JSON")
@@ -260,6 +446,7 @@ def main() -> None:
     rows = kernel_rates(trials, args.quick)
     grid_rows, walls = grid_walls(str(ds.root), args.quick)
     rows += grid_rows + baseline(str(ds.root), walls, args.quick) + peers(str(ds.root))
+    rows += numba_plugin_rows(str(ds.root), args.quick)
     load = os.getloadavg()
     machine = (
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, lane ISA {_core.cpu_isa()}; "

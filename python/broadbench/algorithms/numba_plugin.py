@@ -38,6 +38,7 @@ import inspect
 import os
 import sys
 import tempfile
+import textwrap
 import threading
 from collections.abc import Callable, Iterable
 from concurrent.futures import ThreadPoolExecutor
@@ -80,7 +81,6 @@ _init = _jit(_obj.init)
 _step = _jit(_obj.step)
 T = np.{dtype}
 S = {state_size}
-L = {lanes}
 _A1 = "{t}[::1]"
 _A2 = "{t}[:, ::1]"
 _SIG_GRID = (
@@ -93,65 +93,86 @@ _SIG_GRID = (
 @numba.njit(nogil=True, cache=True, error_model="numpy")
 def trajectory(params, rate, q0, gyr, acc, mag, out):
     """The quaternion after every sample into out (N, 4)."""
-    state = np.zeros(S, T)
     n = gyr.shape[0]
-    if n == 0:
-        return
-    _init(state, params, rate, q0, gyr[0], acc[0], mag[0])
+    state = np.zeros(S, T)
+    g, a, h = np.empty(3, T), np.empty(3, T), np.empty(3, T)
     dt = T(1.0) / rate
     for k in range(n):
-        _step(state, params, dt, gyr[k], acc[k], mag[k])
+        for i in range(3):
+            g[i], a[i], h[i] = gyr[k, i], acc[k, i], mag[k, i]
+        if k == 0:
+            _init(state, params, rate, q0, g, a, h)
+        _step(state, params, dt, g, a, h)
         for i in range(4):
             out[k, i] = state[i]
 
 
 @numba.njit(_SIG_GRID, nogil=True, cache=True, error_model="numpy")
 def grid(params, rate, q0, gyr, acc, mag, ref, valid, out, bad):
-    """Up to L settings (rows of params) on one trial, interleaved per sample: per setting the
-    RMSE [total, heading, inclination] in rad into out, and -1 or the first bad sample into bad."""
+    """Up to {lanes} settings (rows of params) on one trial, stepped side by side sample by sample (one
+    state per lane, written out: array views made inside the loop cost reference counting): per
+    setting the RMSE [total, heading, inclination] in rad into out, -1 or the first bad sample into bad."""
     m = params.shape[0]
     n = gyr.shape[0]
-    states = np.zeros((m, S), T)
-    sums = np.zeros((m, 3))
-    for j in range(m):
-        bad[j] = -1
-        if n > 0:
-            _init(states[j], params[j], rate, q0, gyr[0], acc[0], mag[0])
+    g, a, h = np.empty(3, T), np.empty(3, T), np.empty(3, T)
+{lane_setup}
+    sums = np.zeros(({lanes}, 3))
     dt = T(1.0) / rate
     count = 0
     for k in range(n):
-        g, a, h = gyr[k], acc[k], mag[k]
+        for i in range(3):
+            g[i], a[i], h[i] = gyr[k, i], acc[k, i], mag[k, i]
+        if k == 0:
+{lane_init}
+{lane_step}
         use = valid[k]
+        count += use
         rw, rx, ry, rz = ref[k, 0], -ref[k, 1], -ref[k, 2], -ref[k, 3]
-        for j in range(m):
-            st = states[j]
-            _step(st, params[j], dt, g, a, h)
-            w, x, y, z = float(st[0]), float(st[1]), float(st[2]), float(st[3])
-            if not abs(math.sqrt(w * w + x * x + y * y + z * z) - 1.0) <= {tol}:
-                if bad[j] < 0:
-                    bad[j] = k
-                continue
-            if use:
-                # q ⊗ r*, then the atan2 angles of metrics.rs
-                ew = abs(w * rw - x * rx - y * ry - z * rz)
-                ex = w * rx + x * rw + y * rz - z * ry
-                ey = w * ry - x * rz + y * rw + z * rx
-                ez = w * rz + x * ry - y * rx + z * rw
-                xy = math.sqrt(ex * ex + ey * ey)
-                wz = math.sqrt(ew * ew + ez * ez)
-                v = math.sqrt(xy * xy + ez * ez)
-                e0 = 2.0 * math.atan2(v, ew)
-                e1 = 2.0 * math.atan2(abs(ez), ew)
-                e2 = 2.0 * math.atan2(xy, wz)
-                sums[j, 0] += e0 * e0
-                sums[j, 1] += e1 * e1
-                sums[j, 2] += e2 * e2
-        if use:
-            count += 1
+{lane_score}
     for j in range(m):
         for i in range(3):
             out[j, i] = math.sqrt(sums[j, i] / count) if count > 0 else math.nan
 '''
+
+
+_LANE_SETUP = """\
+    s{j} = np.zeros(S, T)
+    p{j} = params[min({j}, m - 1)].copy()
+    bad[min({j}, m - 1)] = -1"""
+_LANE_INIT = "            _init(s{j}, p{j}, rate, q0, g, a, h)"
+_LANE_STEP = "        _step(s{j}, p{j}, dt, g, a, h)"
+_LANE_SCORE = """\
+        w, x, y, z = float(s{j}[0]), float(s{j}[1]), float(s{j}[2]), float(s{j}[3])
+        nn = w * w + x * x + y * y + z * z
+        if not ({lo} <= nn <= {hi}):  # also NaN
+            if bad[{j}] < 0:
+                bad[{j}] = k
+        elif use:
+            # q ⊗ r*, then the atan2 angles of metrics.rs
+            ew = abs(w * rw - x * rx - y * ry - z * rz)
+            ex = w * rx + x * rw + y * rz - z * ry
+            ey = w * ry - x * rz + y * rw + z * rx
+            ez = w * rz + x * ry - y * rx + z * rw
+            xy = math.sqrt(ex * ex + ey * ey)
+            wz = math.sqrt(ew * ew + ez * ez)
+            v = math.sqrt(xy * xy + ez * ez)
+            e0 = 2.0 * math.atan2(v, ew)
+            e1 = 2.0 * math.atan2(abs(ez), ew)
+            e2 = 2.0 * math.atan2(xy, wz)
+            sums[{j}, 0] += e0 * e0
+            sums[{j}, 1] += e1 * e1
+            sums[{j}, 2] += e2 * e2"""
+
+
+def _lanes(template: str, guard: str, **fmt) -> str:
+    """One copy of ``template`` per lane; lanes past the first run only when the block has them."""
+    out = []
+    for j in range(SETTINGS_PER_BLOCK):
+        code = template.format(j=j, **fmt)
+        if j and guard:
+            code = guard.format(j=j) + "\n" + textwrap.indent(code, "    ")
+        out.append(code)
+    return "\n".join(out)
 
 
 def numba_filter(
@@ -181,6 +202,23 @@ def numba_filter(
         return cls
 
     return wrap
+
+
+def _driver_source(label: str, module: str, qualname: str, dtype: str, state_size: int) -> str:
+    lo, hi = (1 - UNIT_TOL) ** 2, (1 + UNIT_TOL) ** 2
+    return _DRIVER.format(
+        reference=label,
+        module=module,
+        qualname=qualname,
+        dtype=dtype,
+        t=dtype,
+        state_size=state_size,
+        lanes=SETTINGS_PER_BLOCK,
+        lane_setup=_lanes(_LANE_SETUP, ""),
+        lane_init=_lanes(_LANE_INIT, "            if m > {j}:"),
+        lane_step=_lanes(_LANE_STEP, "        if m > {j}:"),
+        lane_score=_lanes(_LANE_SCORE, "        if m > {j}:", lo=repr(lo), hi=repr(hi)),
+    )
 
 
 def _require_numba(label: str) -> None:
@@ -235,7 +273,16 @@ class NumbaFilter:
         self.frame = EarthFrame(frame)
         self.description = description or (inspect.getdoc(cls) or "").split("\n", 1)[0] or f"numba plugin {label}"
         text = "|".join(
-            [_DRIVER, cls.__module__, cls.__qualname__, self.dtype.name, str(self.state_size), self.frame.value]
+            [
+                _DRIVER,
+                _LANE_SETUP,
+                _LANE_SCORE,
+                cls.__module__,
+                cls.__qualname__,
+                self.dtype.name,
+                str(self.state_size),
+                self.frame.value,
+            ]
         )
         self.key = hashlib.sha256(text.encode() + _plugin_source(cls)).hexdigest()[:16]
         self.version = version or f"numba-src-{self.key[:12]}"
@@ -279,15 +326,8 @@ class NumbaFilter:
         mod_name = f"bb_numba_{self.key}"
         path = root / f"{mod_name}.py"
         if not path.exists():
-            source = _DRIVER.format(
-                reference=self.label,
-                module=self.cls.__module__,
-                qualname=self.cls.__qualname__,
-                dtype=self.dtype.name,
-                t=self.dtype.name,
-                state_size=self.state_size,
-                lanes=SETTINGS_PER_BLOCK,
-                tol=UNIT_TOL,
+            source = _driver_source(
+                self.label, self.cls.__module__, self.cls.__qualname__, self.dtype.name, self.state_size
             )
             fd, tmp = tempfile.mkstemp(dir=root, suffix=".tmp")
             with os.fdopen(fd, "w") as f:
@@ -312,13 +352,11 @@ class NumbaFilter:
 
     def _prepare(self, trial) -> tuple:
         """The trial in the driver's types: IMU in dtype, start and reference in the plugin's frame."""
-        from broadbench import _core
         from broadbench.algorithms.complementary import imu_arrays
+        from broadbench.algorithms.plugins import initial_orientation
 
         gyr, acc, mag = imu_arrays(trial)
-        to_frame = quat_conj(_TO_ENU[self.frame])
-        q0 = _core.initial_orientation(tuple(acc[0]), tuple(mag[0])) if len(acc) else [1.0, 0.0, 0.0, 0.0]
-        q0 = quat_mul(to_frame, np.asarray(q0))
+        q0 = quat_mul(quat_conj(_TO_ENU[self.frame]), initial_orientation(trial))
         t = self.dtype.type
         cast = [np.ascontiguousarray(a, dtype=self.dtype) for a in (gyr, acc, mag)]
         return t(trial.rate), np.ascontiguousarray(q0, dtype=self.dtype), *cast

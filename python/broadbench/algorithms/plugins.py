@@ -102,7 +102,7 @@ def as_algorithm(
     if not callable(obj):
         raise SelectionError(f"plugin '{name}' is a {type(obj).__name__}, not a function, class or Algorithm")
     target = obj.__init__ if is_class else obj
-    specs = _param_specs(name, target, params, skip={"self", "rate", "variant"} if is_class else {"variant"})
+    specs = _param_specs(name, target, params, skip={"self", "rate", "q0", "variant"} if is_class else {"variant"})
     takes_variant = "variant" in inspect.signature(target).parameters
     estimator = _class_estimator(obj, takes_variant) if is_class else _function_estimator(obj, takes_variant)
     # Execution workers import the estimator's module to re-register the algorithm: point it at the user's.
@@ -156,12 +156,14 @@ def _function_estimator(fn, takes_variant: bool) -> Callable:
 
 
 def _class_estimator(cls, takes_variant: bool) -> Callable:
-    accepts_rate = "rate" in inspect.signature(cls.__init__).parameters
+    accepts = inspect.signature(cls.__init__).parameters
 
     def estimator(trial, variant: str, params: dict) -> np.ndarray:
         kwargs = dict(params)
-        if accepts_rate:
+        if "rate" in accepts:
             kwargs["rate"] = trial.rate
+        if "q0" in accepts:
+            kwargs["q0"] = initial_orientation(trial)
         if takes_variant:
             kwargs["variant"] = variant
         filt = cls(**kwargs)
@@ -171,6 +173,16 @@ def _class_estimator(cls, takes_variant: bool) -> Callable:
         return out
 
     return estimator
+
+
+def initial_orientation(trial) -> np.ndarray:
+    """The published runs' first-sample orientation (sensor-to-ENU), where the built-in Madgwick
+    and Mahony start: a class plugin whose constructor takes ``q0`` gets it, numba plugins too."""
+    from broadbench import _core
+
+    if not trial.n_samples:
+        return np.array([1.0, 0.0, 0.0, 0.0])
+    return np.array(_core.initial_orientation(tuple(map(float, trial.acc[0])), tuple(map(float, trial.mag[0]))))
 
 
 def _source_version(obj) -> str:
