@@ -384,10 +384,11 @@ def _threads_vs_processes(trials) -> list[dict]:
         pass
     rows = []
     for label, algo, grid in cases:
+        algo.estimate(trials[0])  # compiled or loaded before the pools start (forked workers inherit it)
         walls = {}
         for pool in ("threads", "processes"):
             name = f"bench-{pool}-{algo.name}"
-            register(replace(algo, name=name, releases_gil=pool == "threads"))
+            register(replace(algo, name=name, releases_gil=pool == "threads", runs_in="python"))
             walls[pool], _ = timed(lambda: run_grid(trials, name, grid, jobs=2))  # noqa: B023
         for pool, wall in walls.items():
             rows.append(
