@@ -26,6 +26,7 @@ import numpy as np
 from broadbench import _core, trials_note
 from broadbench.algorithms import get
 from broadbench.algorithms.complementary import BETA_GRID, KI_GRID, KP_GRID, madgwick_grid, mahony_grid
+from broadbench.algorithms.numba_plugin import SETTINGS_PER_BLOCK
 from broadbench.cli.output import print_table
 from broadbench.data import Dataset
 from broadbench.evaluation import evaluate_grid, expand_grid
@@ -303,7 +304,7 @@ def numba_plugin_rows(data_dir: str, quick: bool) -> list[dict]:
         rate = n_samples / per["numba"]
         row(
             f"{name} as a numba plugin ({variant} port)",
-            "1 core, blocks of 4 settings",
+            f"1 core, blocks of {SETTINGS_PER_BLOCK} settings",
             rate / 1e6,
             "M steps/s",
             f"{rate / one:.0%} of the built-in scalar kernel's one-setting rate ({one / 1e6:.1f} M); "

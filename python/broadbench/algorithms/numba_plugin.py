@@ -17,8 +17,8 @@ Madgwick/Mahony start from), already in the plugin's ``frame`` (the earth frame 
 
 broadbench writes a grid driver around them into the user cache directory (one file per plugin
 source, so editing the plugin's file gives a new driver; numba's ``cache=True`` keeps the machine
-code there, so a second run does not compile). The driver runs blocks of four settings on one trial,
-interleaved sample by sample (a filter step is a serial chain; four independent chains keep the
+code there, so a second run does not compile). The driver runs blocks of two settings on one trial,
+interleaved sample by sample (a filter step is a serial chain; independent chains keep the
 CPU busy), with the error metric of ``crates/core/src/metrics.rs`` (``q ⊗ r*``, ``atan2`` form,
 squares summed in float64 over the movement samples) accumulated in the loop: no trajectory is
 written. The blocks run on a thread pool over all cores, with the GIL released (``nogil``).
@@ -51,8 +51,9 @@ from broadbench.errors import SelectionError
 from broadbench.frames import _TO_ENU, EarthFrame, quat_conj, quat_mul
 
 EXTRA_HINT = "pip install 'broadbench[numba]'"
-SETTINGS_PER_BLOCK = 4
-"""Settings one driver call steps side by side on one trial (independent dependency chains)."""
+SETTINGS_PER_BLOCK = 2
+"""Settings one driver call steps side by side on one trial (independent dependency chains). Four ran
+as fast as two (77 against 79 ns a Madgwick step) and took 0.6 s longer to compile."""
 UNIT_TOL = 1e-2  # as evaluation.check_estimate
 
 _ATTR = "__broadbench_algorithm__"
@@ -272,19 +273,10 @@ class NumbaFilter:
         self.cls, self.params, self.state_size, self.dims = cls, params, int(state_size), dims
         self.frame = EarthFrame(frame)
         self.description = description or (inspect.getdoc(cls) or "").split("\n", 1)[0] or f"numba plugin {label}"
-        text = "|".join(
-            [
-                _DRIVER,
-                _LANE_SETUP,
-                _LANE_SCORE,
-                cls.__module__,
-                cls.__qualname__,
-                self.dtype.name,
-                str(self.state_size),
-                self.frame.value,
-            ]
-        )
-        self.key = hashlib.sha256(text.encode() + _plugin_source(cls)).hexdigest()[:16]
+        # The driver's text names the plugin, its dtype and layout; with the plugin's file it is the key.
+        self.source = _driver_source(label, cls.__module__, cls.__qualname__, self.dtype.name, self.state_size)
+        text = "|".join([self.source, self.frame.value]).encode()
+        self.key = hashlib.sha256(text + _plugin_source(cls)).hexdigest()[:16]
         self.version = version or f"numba-src-{self.key[:12]}"
         self._driver = None
         self._lock = threading.Lock()
