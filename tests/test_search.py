@@ -105,7 +105,7 @@ def _reference(R: np.ndarray, members: dict[str, tuple[str, ...]]) -> dict:
     """TAGP / ITOP / objectives / groups / LOTO / LOGO written as the definitions read."""
     S, T, _ = R.shape
     names = list(members)
-    mean = lambda s, m, ts: sum(R[s, t, m] for t in ts) / len(ts)  # noqa: E731
+    mean = lambda s, m, ts: sum(R[s, t, m] for t in ts) / len(ts)  # noqa: E731 - one line that reads as the definition
     s_best = min(range(S), key=lambda s: (mean(s, 0, range(T)), s))
     out = {
         "tagp": [mean(s_best, m, range(T)) for m in range(3)],
@@ -302,7 +302,9 @@ def _exact_wilcoxon_p(d: np.ndarray) -> float:
     """Two-sided exact signed-rank p-value by enumerating every sign pattern (no ties, no zeros)."""
     ranks = np.argsort(np.argsort(np.abs(d))) + 1
     w = ranks[d > 0].sum()
-    stats = [sum(r for r, sgn in zip(ranks, signs) if sgn) for signs in itertools.product([0, 1], repeat=len(d))]
+    stats = [
+        sum(r for r, sgn in zip(ranks, signs, strict=True) if sgn) for signs in itertools.product([0, 1], repeat=len(d))
+    ]
     mean = ranks.sum() / 2
     return min(1.0, sum(abs(x - mean) >= abs(w - mean) - 1e-9 for x in stats) / len(stats))
 
@@ -415,7 +417,7 @@ def test_cli_search_tables_carry_the_trial_note(tmp_path, capsys):
     ],
 )
 def test_cli_bad_input_is_one_line(tmp_path, capsys, argv, words):
-    rc = run(argv + ["--trials", "2", "--store", str(tmp_path / "r.sqlite")])
+    rc = run([*argv, "--trials", "2", "--store", str(tmp_path / "r.sqlite")])
     err = capsys.readouterr().err
     assert rc == 2 and words in err and err.strip().count("\n") == 0
 

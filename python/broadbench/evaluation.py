@@ -181,9 +181,9 @@ class GridResult:
     settings: list[dict[str, float]]
     trial_names: list[str]
     rmse_deg: np.ndarray
-    status: np.ndarray | None = None
+    status: np.ndarray = None  # type: ignore[assignment]  # None: derived from rmse_deg in __post_init__
     reasons: dict[tuple[int, int], str] = field(default_factory=dict)
-    runtime_s: np.ndarray | None = None
+    runtime_s: np.ndarray = None  # type: ignore[assignment]  # None: zeros, set in __post_init__
     version: str = ""
     trial_groups: dict[str, tuple[str, ...]] = field(default_factory=dict)
     n_trials_total: int = N_TRIALS_TOTAL
@@ -194,7 +194,7 @@ class GridResult:
         if self.status is None:
             ok = np.isfinite(self.rmse_deg).all(axis=2)
             self.status = np.where(ok, OK, FAILED).astype(object)
-            for s, t in zip(*np.nonzero(~ok)):
+            for s, t in zip(*np.nonzero(~ok), strict=True):
                 self.reasons.setdefault((int(s), int(t)), "RMSE is NaN/Inf")
         self.status = np.asarray(self.status, dtype=object)
         if self.runtime_s is None:
@@ -220,7 +220,7 @@ class GridResult:
                 "status": str(self.status[s, t]),
                 "reason": self.reasons.get((s, t), ""),
             }
-            for s, t in zip(*(a.tolist() for a in np.nonzero(~self.ok)))
+            for s, t in zip(*(a.tolist() for a in np.nonzero(~self.ok)), strict=True)
         ]
 
 
@@ -231,7 +231,7 @@ def expand_grid(grid: dict[str, list[float]] | list[dict[str, float]]) -> list[d
     import itertools
 
     names = list(grid)
-    return [dict(zip(names, map(float, combo))) for combo in itertools.product(*(grid[n] for n in names))]
+    return [dict(zip(names, map(float, combo), strict=True)) for combo in itertools.product(*(grid[n] for n in names))]
 
 
 def _reason(e: BaseException) -> str:
@@ -247,7 +247,7 @@ def evaluate_cell(algo, variant: str, values: dict[str, float], trial: Trial) ->
         r = trial_rmse(q, trial.opt_quat, trial.movement)
         rmse = np.array([r.total, r.heading, r.inclination])
         status, reason = (OK, "") if np.isfinite(rmse).all() else (FAILED, "RMSE is NaN/Inf (no valid motion sample?)")
-    except Exception as e:  # an algorithm may fail in any way; the run goes on and records why
+    except Exception as e:  # noqa: BLE001 - an algorithm may fail in any way; the run goes on and records why
         rmse, status, reason = np.full(3, np.nan), FAILED, _reason(e)
     return rmse, status, reason, time.perf_counter() - start
 
@@ -267,7 +267,7 @@ def _kernel_block(algo, variant: str, trials: list[Trial], settings: list[dict])
         rmse = np.asarray(rmse, dtype=float)
         if rmse.shape != shape:
             raise ValueError(f"grid_kernel returned shape {rmse.shape}, expected {shape}")
-    except Exception as e:
+    except Exception as e:  # noqa: BLE001 - a (plugin) kernel may fail in any way; retried per trial below
         if len(trials) == 1:
             status[:] = FAILED
             reasons.update({(s, 0): _reason(e) for s in range(len(settings))})
@@ -281,7 +281,7 @@ def _kernel_block(algo, variant: str, trials: list[Trial], settings: list[dict])
     rmse = np.rad2deg(rmse)
     bad = ~np.isfinite(rmse).all(axis=2) & (status == OK)
     status[bad] = FAILED
-    reasons.update({(int(s), int(t)): "grid kernel returned NaN/Inf" for s, t in zip(*np.nonzero(bad))})
+    reasons.update({(int(s), int(t)): "grid kernel returned NaN/Inf" for s, t in zip(*np.nonzero(bad), strict=True)})
     return rmse, status, reasons
 
 
