@@ -244,7 +244,7 @@ def cache_root() -> Path:
 def _plugin_source(cls) -> bytes:
     """The whole file the plugin lives in (helpers it calls included), else the class's code."""
     try:
-        return Path(inspect.getsourcefile(cls)).read_bytes()
+        return Path(inspect.getsourcefile(cls) or "").read_bytes()
     except (OSError, TypeError):
         parts = [getattr(cls, f).__code__ for f in ("init", "step")]
         return b"".join(c.co_code + repr(c.co_consts).encode() for c in parts)
@@ -290,7 +290,7 @@ class NumbaFilter:
 
         # Execution workers import the estimator's module to re-register the algorithm: the user's.
         estimator.__module__ = grid_kernel.__module__ = self.cls.__module__
-        grid_kernel.plugin = self
+        grid_kernel.plugin = self  # type: ignore[attr-defined]  # for benchmarks and tests
         return Algorithm(
             self.label,
             self.description,
@@ -328,6 +328,7 @@ class NumbaFilter:
         if mod_name in sys.modules:
             return sys.modules[mod_name]
         spec = importlib.util.spec_from_file_location(mod_name, path)
+        assert spec is not None and spec.loader is not None  # a .py file always has both
         module = importlib.util.module_from_spec(spec)
         # In sys.modules while it compiles: numba's cache records the module by name and imports it on load.
         sys.modules[mod_name] = module

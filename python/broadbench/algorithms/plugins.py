@@ -182,7 +182,9 @@ def initial_orientation(trial) -> np.ndarray:
 
     if not trial.n_samples:
         return np.array([1.0, 0.0, 0.0, 0.0])
-    return np.array(_core.initial_orientation(tuple(map(float, trial.acc[0])), tuple(map(float, trial.mag[0]))))
+    ax, ay, az = (float(v) for v in trial.acc[0])
+    mx, my, mz = (float(v) for v in trial.mag[0])
+    return np.asarray(_core.initial_orientation((ax, ay, az), (mx, my, mz)), dtype=float)
 
 
 def _source_version(obj) -> str:
