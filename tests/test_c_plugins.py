@@ -203,23 +203,33 @@ def test_cli_eval_search_and_flags(tmp_path, cache, capsys, data_dir):
     assert len(err.splitlines()) == 1 and "bad.c" in err and "error" in err
 
 
-def readme_c_section() -> str:
+def readme_section() -> str:
     text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
-    start = text.index("**C plugins.**")
-    return text[start : text.index("\n## ", start)]
+    start = text.index("## Your own filter, fast")
+    return text[start : text.index("\n## ", start + 1)]
 
 
-def test_readme_c_tier_runs_as_written(tmp_path, cache, monkeypatch, capsys, data_dir):
-    """The README's cf.c is examples/cf.c, and its commands run from the folder holding it."""
+def test_readme_c_tier_runs_as_written(tmp_path, cache, monkeypatch, capsys, data_dir, dataset):
+    """The README's cf.c is examples/cf.c, gives the class's RMSE (the same float64 filter, rounding
+    only), and the C tier's commands run from the folder holding it."""
     import re
 
-    section = readme_c_section()
+    section = readme_section()
     source = re.search(r"```c\n// cf\.c\n(.*?)```", section, re.S).group(1)
     assert source == (EXAMPLES.parent / "cf.c").read_text(encoding="utf-8")
     (tmp_path / "cf.c").write_text(source)
+    trial = dataset.trials("24")[0]
+    scores = []
+    for algo in (get(str(tmp_path / "cf.c")), get(f"{EXAMPLES.parent / 'cf_class.py'}:Complementary")):
+        r = trial_rmse(algo.estimate(trial, gain=1.0), trial.opt_quat, trial.movement)
+        scores.append([r.total, r.heading, r.inclination])
+    np.testing.assert_allclose(scores[0], scores[1], rtol=0, atol=1e-9)
+    stated = float(re.search(r"`cf\.c` gives the same ([0-9.]+)° on trial 24", section).group(1))
+    assert scores[0][0] == pytest.approx(stated, abs=5e-5)
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("BROADBENCH_DATA", str(data_dir))
-    for line in re.search(r"```sh\n(.*?)```", section, re.S).group(1).strip().splitlines():
+    c_part = section[section.index("**C plugins.**") :]
+    for line in re.search(r"```sh\n(.*?)```", c_part, re.S).group(1).strip().splitlines():
         argv = line.split()[1:]
         if "--trials" not in argv:
             argv += ["--trials", "02"]  # the search, on one trial to keep the test short

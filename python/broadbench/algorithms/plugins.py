@@ -20,8 +20,11 @@ from __future__ import annotations
 import hashlib
 import importlib
 import inspect
+import os
+import sys
 from collections.abc import Callable, Iterable
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -30,6 +33,9 @@ from broadbench.errors import SelectionError
 
 ENTRY_POINT_GROUP = "broadbench.algorithms"
 _ATTR = "__broadbench_algorithm__"
+SLOW_RUN_S = 60.0
+"""A pure-Python plugin's run estimated longer than this gets one note naming the fast routes."""
+_noted: set[str] = set()
 
 
 def algorithm(
@@ -96,7 +102,7 @@ def as_algorithm(
     if not callable(obj):
         raise SelectionError(f"plugin '{name}' is a {type(obj).__name__}, not a function, class or Algorithm")
     target = obj.__init__ if is_class else obj
-    specs = _param_specs(name, target, params, skip={"self", "rate", "variant"} if is_class else {"variant"})
+    specs = _param_specs(name, target, params, skip={"self", "rate", "q0", "variant"} if is_class else {"variant"})
     takes_variant = "variant" in inspect.signature(target).parameters
     estimator = _class_estimator(obj, takes_variant) if is_class else _function_estimator(obj, takes_variant)
     # Execution workers import the estimator's module to re-register the algorithm: point it at the user's.
@@ -150,12 +156,14 @@ def _function_estimator(fn, takes_variant: bool) -> Callable:
 
 
 def _class_estimator(cls, takes_variant: bool) -> Callable:
-    accepts_rate = "rate" in inspect.signature(cls.__init__).parameters
+    accepts = inspect.signature(cls.__init__).parameters
 
     def estimator(trial, variant: str, params: dict) -> np.ndarray:
         kwargs = dict(params)
-        if accepts_rate:
+        if "rate" in accepts:
             kwargs["rate"] = trial.rate
+        if "q0" in accepts:
+            kwargs["q0"] = initial_orientation(trial)
         if takes_variant:
             kwargs["variant"] = variant
         filt = cls(**kwargs)
@@ -165,6 +173,18 @@ def _class_estimator(cls, takes_variant: bool) -> Callable:
         return out
 
     return estimator
+
+
+def initial_orientation(trial) -> np.ndarray:
+    """The published runs' first-sample orientation (sensor-to-ENU), where the built-in Madgwick
+    and Mahony start: a class plugin whose constructor takes ``q0`` gets it, numba plugins too."""
+    from broadbench import _core
+
+    if not trial.n_samples:
+        return np.array([1.0, 0.0, 0.0, 0.0])
+    ax, ay, az = (float(v) for v in trial.acc[0])
+    mx, my, mz = (float(v) for v in trial.mag[0])
+    return np.asarray(_core.initial_orientation((ax, ay, az), (mx, my, mz)), dtype=float)
 
 
 def _source_version(obj) -> str:
@@ -177,16 +197,10 @@ def _source_version(obj) -> str:
 
 def resolve_reference(reference: str, register: Callable[[Algorithm], Algorithm]) -> Algorithm:
     """Imports ``package.module:attribute`` and registers it under the reference (or its decorated name)."""
-    module_name, _, attr = reference.partition(":")
+    module_name, _, attr = reference.rpartition(":")
     if not module_name or not attr:
         raise SelectionError(f"plugin reference '{reference}' is not module:attribute", hint="e.g. mymodule:estimate")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as e:
-        raise SelectionError(
-            f"plugin module '{module_name}' cannot be imported ({e})",
-            hint="install it or run from the folder that holds it (it must be on sys.path)",
-        ) from None
+    module = _import_plugin_module(module_name)
     obj = module
     for part in attr.split("."):
         if not hasattr(obj, part):
@@ -195,6 +209,36 @@ def resolve_reference(reference: str, register: Callable[[Algorithm], Algorithm]
     algo = as_algorithm(obj, reference)
     # Registered under the reference so that results are labelled as the user asked for them.
     return register(algo if algo.name == reference else replace(algo, name=reference))
+
+
+def _import_plugin_module(module_name: str):
+    """``package.module`` from the working directory or the installed packages, or ``path/file.py``.
+
+    The ``broadbench`` console script does not have the working directory on ``sys.path`` (``python
+    -m`` would), so it is added, as is a ``file.py``'s folder; the module then has a plain name,
+    which process-pool and Dask workers (started from the same folder) import again."""
+    if module_name.endswith(".py"):
+        path = Path(module_name).resolve()
+        if not path.is_file():
+            raise SelectionError(f"plugin file '{module_name}' does not exist", hint="give path/to/file.py:function")
+        folder, module_name = str(path.parent), path.stem
+    else:
+        folder, path = os.getcwd(), None
+    if folder not in sys.path:
+        sys.path.insert(0, folder)
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as e:
+        raise SelectionError(
+            f"plugin module '{module_name}' cannot be imported ({e})",
+            hint="install it or run from the folder that holds it, or give path/to/file.py:function",
+        ) from None
+    if path is not None and Path(getattr(module, "__file__", "") or "").resolve() != path:
+        raise SelectionError(
+            f"plugin file '{path}' is shadowed by the module '{module_name}' at {module.__file__}",
+            hint="rename the file",
+        )
+    return module
 
 
 def load_entry_points(register: Callable[[Algorithm], Algorithm]) -> dict[str, str]:
@@ -210,3 +254,41 @@ def load_entry_points(register: Callable[[Algorithm], Algorithm]) -> dict[str, s
             continue
         register(algo if algo.name == ep.name else replace(algo, name=ep.name))
     return broken
+
+
+class SpeedNote:
+    """Estimates a pure-Python plugin's run from its first cells (one per worker) and, when it would
+    take longer than :data:`SLOW_RUN_S`, says so once per algorithm and process on stderr, naming the
+    numba and C routes."""
+
+    def __init__(self, algo: Algorithm, n_cells: int, workers: int):
+        self.name, self.n_cells, self.workers = algo.name, n_cells, max(1, workers)
+        self.active = algo.runs_in == "plugin" and algo.grid_kernel is None and algo.name not in _noted
+        self.done, self.busy = 0, 0.0
+
+    def add(self, runtimes_s: Iterable[float]) -> None:
+        if not self.active:
+            return
+        for r in runtimes_s:
+            self.done, self.busy = self.done + 1, self.busy + (r if np.isfinite(r) else 0.0)
+        if self.done < min(self.workers, self.n_cells):
+            return
+        self.active = False
+        estimate = self.busy / self.done * self.n_cells / min(self.workers, self.n_cells)
+        if estimate > SLOW_RUN_S:
+            _noted.add(self.name)
+            print(
+                f"note: {self.name} runs at Python speed ({self.busy / self.done:.1f} s per setting and trial): "
+                f"these {self.n_cells} cells need about {_duration(estimate)} on {self.workers} worker(s). "
+                "Written as a numba plugin (@numba_filter) or in C (broadbench search myfilter.c) the same "
+                'filter runs in seconds: see the README, "Your own filter, fast".',
+                file=sys.stderr,
+            )
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
