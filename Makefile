@@ -11,20 +11,66 @@ ifeq ($(origin BROADBENCH_DATA), undefined)
 endif
 RUST_SOURCES := $(shell find crates -name '*.rs' -o -name Cargo.toml) Cargo.toml
 
-.PHONY: setup browser demo test lint fmt test-rust test-python bench clean
+.PHONY: setup setup-dev browser demo test lint fmt test-rust test-python bench lock test-latest wheel test-wheel clean
+
+# Installs come from the locks in requirements/ (every version pinned, with hashes; `make lock` refreshes
+# them), so a new release upstream cannot change what a fresh machine gets. pyproject.toml keeps ranges.
+PIP_VERSION := 26.3.1
+UV_VERSION  := 0.13.8
+LOCK_DEMO   := requirements/demo.txt
+LOCK_DEV    := requirements/dev.txt
 
 setup: $(VENV)/.built
+setup-dev: $(VENV)/.built $(VENV)/.deps-dev
 
-$(VENV)/.deps: pyproject.toml
+$(VENV)/.venv:
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -e '.[dev]'
+	$(BIN)/pip install -q pip==$(PIP_VERSION)
 	touch $@
 
-# Rebuild the extension (release) whenever Rust sources change.
-$(VENV)/.built: $(VENV)/.deps $(RUST_SOURCES)
+# What `make demo` needs (runtime, adapters, the build backend); --no-deps: the lock is complete.
+$(VENV)/.deps: $(VENV)/.venv $(LOCK_DEMO)
+	$(BIN)/pip install -q --require-hashes --no-deps -r $(LOCK_DEMO)
+	touch $@
+
+# Tests, linters and docs on top (the same versions: the demo lock is constrained by the dev lock).
+$(VENV)/.deps-dev: $(VENV)/.deps $(LOCK_DEV)
+	$(BIN)/pip install -q --require-hashes --no-deps -r $(LOCK_DEV)
+	touch $@
+
+# broadbench itself, editable, with its Rust extension built in release mode in place; rebuilt whenever
+# the Rust sources or the project metadata change.
+$(VENV)/.built: $(VENV)/.deps $(RUST_SOURCES) pyproject.toml
+	$(BIN)/pip install -q --no-deps --no-build-isolation -e .
 	VIRTUAL_ENV=$(abspath $(VENV)) $(BIN)/maturin develop --release --skip-install -q
 	touch $@
+
+# Resolve the locks afresh from pyproject.toml (needs the package index); commit the result.
+lock: $(VENV)/.venv
+	$(BIN)/pip install -q uv==$(UV_VERSION)
+	$(BIN)/uv pip compile -q --universal --python-version 3.10 --generate-hashes --custom-compile-command "make lock" \
+		pyproject.toml --all-extras requirements/build.in -o $(LOCK_DEV)
+	$(BIN)/uv pip compile -q --universal --python-version 3.10 --generate-hashes --custom-compile-command "make lock" \
+		pyproject.toml --extra adapters requirements/build.in -c $(LOCK_DEV) -o $(LOCK_DEMO)
+
+# The suite against the newest releases of every dependency, in a venv of its own (not part of CI).
+test-latest:
+	rm -rf .venv-latest
+	$(PYTHON) -m venv .venv-latest
+	.venv-latest/bin/pip install -q --upgrade pip
+	.venv-latest/bin/pip install -q --upgrade -e '.[dev,numba]' || .venv-latest/bin/pip install -q --upgrade -e '.[dev]'
+	VIRTUAL_ENV=$(abspath .venv-latest) .venv-latest/bin/maturin develop --release --skip-install -q
+	.venv-latest/bin/pip list --format=freeze > .venv-latest/versions.txt
+	.venv-latest/bin/python -m pytest -q
+
+# An abi3 wheel (CPython ≥ 3.10) and an sdist in dist/.
+wheel: $(VENV)/.deps-dev
+	rm -rf dist
+	VIRTUAL_ENV=$(abspath $(VENV)) $(BIN)/maturin build --release --sdist -q -o dist
+
+# The wheel installed into a fresh venv outside the source tree and used as a user would.
+test-wheel: wheel
+	bash tests/wheel_smoke.sh dist $(LOCK_DEMO)
 
 JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 
@@ -35,17 +81,17 @@ demo: setup
 	$(BIN)/broadbench leaderboard --jobs $(JOBS)
 	$(BIN)/broadbench report -o report
 
-test: setup lint browser test-rust test-python
+test: setup-dev lint browser test-rust test-python test-wheel
 
 # Form and types, checked before the tests (so CI fails on them); `make fmt` applies both formatters.
-lint: setup
+lint: setup-dev
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	cargo fmt --all --check
 	cargo clippy --workspace --all-targets --quiet -- -D warnings
 	$(BIN)/mypy
 
-fmt: setup
+fmt: setup-dev
 	$(BIN)/ruff check --select I --fix .
 	$(BIN)/ruff format .
 	cargo fmt --all
@@ -57,11 +103,11 @@ browser:
 test-rust:
 	cargo test --workspace --quiet
 
-test-python: setup
+test-python: setup-dev
 	$(BIN)/python -m pytest -q
 
-bench: setup
+bench: setup-dev
 	$(BIN)/python benchmarks/run.py
 
 clean:
-	rm -rf $(VENV) target python/broadbench/*.so
+	rm -rf $(VENV) .venv-latest target dist python/broadbench/*.so
