@@ -92,7 +92,7 @@ def test_cli_eval_estimates_json_contract(tmp_path, two_trials, capsys):
 @pytest.mark.parametrize(
     "make, message",
     [
-        (lambda t: t.opt_quat[:-5], "has 53235 samples, the trial has 53240"),
+        (lambda t: t.opt_quat[:-5], "has 53235 samples, expected 53240 like the trial"),
         (lambda t: np.zeros((t.n_samples, 3)), r"has shape \(53240, 3\)"),
         (lambda t: np.full((t.n_samples, 4), np.nan), "NaN/Inf at sample 0"),
         (lambda t: np.tile([2.0, 0, 0, 0], (t.n_samples, 1)), "not a unit quaternion"),

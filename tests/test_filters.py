@@ -1,5 +1,5 @@
 """Madgwick and Mahony (Rust core) against an independent transcription of x-io's C code, the
-fused lane kernels against the scalar path, the Python API / CLI, and the issue's edge cases.
+fused lane kernels against the scalar path, the Python API / CLI, and edge cases (one sample, non-contiguous arrays, huge rates, NaN/Inf).
 
 Tolerances and why:
 * Rust ``xio`` vs the float32 Python transcription (tests/xio_reference.py): the same IEEE
@@ -10,8 +10,8 @@ Tolerances and why:
   compute the metric in f32 (FMA and 28-bit reciprocal estimates in the vector ISAs, plain ops in
   the scalar one; the reference cast to f32): ``F32_METRIC``, 1e-7 relative (two f32 ulps; seen:
   ≤ 4e-8) + 1e-7°, against the scalar path and against the f64 NumPy metric alike.
-* Fused kernel vs trajectory + the NumPy acos/atan metric: the issue's bound for any atan
-  approximation, 1e-6° on RMSE, plus ``F32_METRIC`` for the f32 rounding of the lanes' inputs
+* Fused kernel vs trajectory + the NumPy acos/atan metric: the bound for any atan approximation,
+  1e-6° on RMSE (a thousandth of the 0.001° results are printed to), plus ``F32_METRIC`` for the f32 rounding of the lanes' inputs
   (the approximation alone, on the same inputs, is tested in crates/core/src/simd.rs).
 """
 

@@ -146,7 +146,7 @@ def _head(trial, n):
         ("return np.zeros((len(trial.gyr), 3))", r"shape \(\d+, 3\), expected"),
         ("q = np.tile([1.0, 0, 0, 0], (len(trial.gyr), 1)); q[7] = np.nan; return q", "NaN/Inf at sample 7"),
         ("return np.tile([2.0, 0, 0, 0], (len(trial.gyr), 1))", "not a unit quaternion"),
-        ("return np.tile([1.0, 0, 0, 0], (len(trial.gyr) - 1, 1))", "samples, the trial has"),
+        ("return np.tile([1.0, 0, 0, 0], (len(trial.gyr) - 1, 1))", "samples, expected \\d+ like the trial"),
     ],
 )
 def test_bad_output_is_a_clear_error(plugin_dir, trial02, body, message):

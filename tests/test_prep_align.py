@@ -1,7 +1,8 @@
 """Frame alignment on real trials un-aligned with known rotations and biases.
 
 BROAD's files are already aligned (opt_quat is sensor-to-ENU, opt_pos is in ENU), so they are the
-truth. Tolerances are the issue's: 0.3° RMS over motion once one constant heading offset is removed,
+truth. Tolerances: 0.3° RMS over motion once one constant heading offset is removed (well below the
+inclination RMSE of the best filters),
 and that offset within 2° — it is set from the trial's own magnetometer, while BROAD's heading came
 from a separate alignment recording.
 """
@@ -36,7 +37,7 @@ def test_align_recovers_frames(dataset, number, lever_arm):
 
 
 def test_align_converges_from_any_misalignment(dataset):
-    # Beyond the issue's ranges: a y-up OMC frame (OptiTrack's default) and a body rotated 150° from
+    # Far beyond a careful lab set-up: a y-up OMC frame (OptiTrack's default) and a body rotated 150° from
     # the sensor. The closed-form start (Kabsch on the rates, gravity from the mean specific force)
     # makes the result the same as for small misalignments.
     trial = dataset.trials("02")[0]

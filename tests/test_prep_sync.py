@@ -1,6 +1,7 @@
 """Time synchronization on real trials un-synchronized with known offsets and clock drifts.
 
-Tolerances are the issue's: offset 1 ms, drift 5 ppm, and 0.15° RMS between the resampled and the
+Tolerances: offset 1 ms (under a third of the 3.5 ms sample period), drift 5 ppm (under 3 ms over a
+10-minute trial), and 0.15° RMS between the resampled and the
 original orientation over motion (the 285.7 → 120 → 285.7 Hz round trip alone costs up to ~0.09°).
 """
 
@@ -39,7 +40,7 @@ def test_sync_recovers_offset_and_drift(dataset, number):
 
 
 def test_sync_with_opposite_sign_extremes(dataset):
-    # The limits of the issue's ranges: OMC starts 2 s before the IMU and its clock runs fast.
+    # The far ends of the offsets and drifts sync must handle: OMC starts 2 s before the IMU, its clock runs fast.
     trial = dataset.trials("03")[0]
     u = unsync(trial, -2.0, -300.0)
     result = sync(u.gyr, u.imu_rate, u.omc_quat, OMC_RATE)

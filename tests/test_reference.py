@@ -1,8 +1,8 @@
 """Madgwick ``xio`` reproduces the paper's published per-trial RMSE.
 
 The reference file holds, per trial, the RMSE (total, heading, inclination) at the TAGP setting
-β = 0.12 and each metric's minimum over the paper's grid β = 0.01…0.30. The issue's tolerance is
-0.01°; single precision alone moves the numbers by ~1e-3°, so 0.01° catches any change of
+β = 0.12 and each metric's minimum over the paper's grid β = 0.01…0.30. The tolerance is
+0.01°: single precision alone moves the numbers by ~1e-3°, so 0.01° catches any change of
 algorithm, initial state, frame or metric, all of which show up at 0.05° and more.
 """
 

@@ -410,7 +410,10 @@ def test_cli_search_tables_carry_the_trial_note(tmp_path, capsys):
         (["search", "offset", "--grid", "beta=0:2:0.5"], "outside [0.0, 1.0]"),
         (["search", "offset", "--grid", "beta=0:1"], "three fields"),
         (["search", "nosuchthing"], "unknown algorithm"),
-        (["search", "offset", "--jobs", "0", "--grid", "beta=0.1"], "--jobs 0"),
+        (["search", "offset", "--jobs", "0", "--grid", "beta=0.1"], "jobs=0 is not a positive number"),
+        (["search", "offset", "--jobs", "0", "--grid", "beta=0.1"], "(option --jobs)"),
+        (["search", "offset", "--grid", "beta"], "(option --grid)"),
+        (["search", "offset", "--optimize", "--refine"], "(option --refine)"),
         (["search", "triad", "--optimize"], "no parameters"),
     ],
 )
@@ -418,6 +421,39 @@ def test_cli_bad_input_is_one_line(tmp_path, capsys, argv, words):
     rc = run(argv + ["--trials", "2", "--store", str(tmp_path / "r.sqlite")])
     err = capsys.readouterr().err
     assert rc == 2 and words in err and err.strip().count("\n") == 0
+
+
+def test_library_errors_speak_in_arguments_not_flags(trial02):
+    # A Python caller never typed a flag: the message names the argument, and the CLI adds its option.
+    from broadbench.execution import run_grid
+
+    cases = [
+        (lambda: run_grid([trial02], "offset", {"beta": [0.1]}, jobs=0), "jobs"),
+        (lambda: parse_grid_item("beta"), "grid_items"),
+        (lambda: search([trial02], "offset", optimize=True, refine=True), "refine"),
+        (lambda: search([trial02], "offset", optimize=True, budget=0), "budget"),
+    ]
+    for call, argument in cases:
+        with pytest.raises(SelectionError) as e:
+            call()
+        assert e.value.argument == argument and "--" not in str(e.value)
+
+
+def test_progress_reaches_the_callback_the_caller_supplies(trial02):
+    from contextlib import contextmanager
+
+    from broadbench.execution import run_grid
+
+    calls = []
+
+    @contextmanager
+    def progress(total, label):
+        calls.append(("open", total, label))
+        yield lambda n: calls.append(("advance", n))
+
+    run_grid([trial02], "offset", {"beta": [0.1, 0.2, 0.3]}, progress=progress)
+    assert calls[0] == ("open", 3, "offset:default")
+    assert sum(c[1] for c in calls[1:]) == 3 and all(c[0] == "advance" for c in calls[1:])
 
 
 def test_leaderboard_uses_the_paper_grid_or_optimises(few):

@@ -10,8 +10,10 @@ from __future__ import annotations
 class BroadbenchError(Exception):
     """Base class of all expected, user-facing errors."""
 
-    def __init__(self, problem: str, *, where: str | None = None, hint: str | None = None):
-        self.problem, self.where, self.hint = problem, where, hint
+    def __init__(self, problem: str, *, where: str | None = None, hint: str | None = None, argument: str | None = None):
+        # ``argument`` names the library argument at fault (e.g. "jobs") in the library's own terms, so
+        # that a front end can point at its spelling of it (the CLI adds "--jobs").
+        self.problem, self.where, self.hint, self.argument = problem, where, hint, argument
         super().__init__(self.one_line())
 
     def one_line(self) -> str:

@@ -1,78 +1,45 @@
 """Scoring orientation trajectories against BROAD ground truth: per trial and mean over trials.
 
-Works for registered algorithms (``evaluate_algorithm``) and for estimates computed elsewhere
-(``load_estimates`` + ``evaluate_estimates``).
+Works for algorithms (``evaluate_algorithm``, ``evaluate_grid``: an :class:`~broadbench.algorithms.Algorithm`
+or a registered name) and for estimates computed elsewhere (``load_estimates`` + ``evaluate_estimates``).
+The result types live in :mod:`broadbench.results`, the array checks in :mod:`broadbench.checks`, the
+file reading in :mod:`broadbench.readers`; their names are importable from here too.
 """
 
 from __future__ import annotations
 
-import csv
 import time
-from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from broadbench import N_TRIALS_TOTAL
+from broadbench.algorithms import Algorithm, get
+from broadbench.checks import check_estimate
 from broadbench.data.trial import Trial
 from broadbench.errors import DataError
 from broadbench.frames import EarthFrame, earth_frame_to_enu
-from broadbench.metrics import Rmse, trial_rmse
+from broadbench.metrics import trial_rmse
+from broadbench.readers import load_estimates
+from broadbench.results import FAILED, MISSING, OK, EvalResult, GridResult, Status, expand_grid
+
+__all__ = [
+    "FAILED",
+    "MISSING",
+    "OK",
+    "EvalResult",
+    "GridResult",
+    "Status",
+    "check_estimate",
+    "evaluate_algorithm",
+    "evaluate_cell",
+    "evaluate_estimates",
+    "evaluate_grid",
+    "expand_grid",
+    "load_estimates",
+]
 
 
-@dataclass
-class EvalResult:
-    """Per-trial RMSE and their mean; ``n_trials_total`` is the full dataset's 39."""
-
-    label: str
-    trials: dict[str, Rmse]
-    n_trials_total: int = N_TRIALS_TOTAL
-    params: dict[str, float] = field(default_factory=dict)
-
-    @property
-    def n_trials(self) -> int:
-        return len(self.trials)
-
-    @property
-    def mean(self) -> Rmse:
-        return Rmse.mean(list(self.trials.values()))
-
-    def to_json(self) -> dict:
-        return {
-            "label": self.label,
-            "params": self.params,
-            "n_trials": self.n_trials,
-            "n_trials_total": self.n_trials_total,
-            "trials": {name: r.as_dict() for name, r in self.trials.items()},
-            "mean": self.mean.as_dict(),
-        }
-
-
-def check_estimate(q: np.ndarray, trial: Trial, where: str) -> np.ndarray:
-    q = np.asarray(q)
-    if q.ndim != 2 or q.shape[1] != 4:
-        raise DataError(f"estimate for {trial.name} has shape {q.shape}, expected ({trial.n_samples}, 4)", where=where)
-    if len(q) != trial.n_samples:
-        raise DataError(
-            f"estimate for {trial.name} has {len(q)} samples, the trial has {trial.n_samples}",
-            where=where,
-            hint="estimates need one quaternion per IMU sample",
-        )
-    if not np.issubdtype(q.dtype, np.number):
-        raise DataError(f"estimate for {trial.name} has dtype {q.dtype}, expected float", where=where)
-    q = q.astype(np.float64)
-    if not np.isfinite(q).all():
-        k = int(np.argmax(~np.isfinite(q).all(axis=1)))
-        raise DataError(f"estimate for {trial.name} has NaN/Inf at sample {k}", where=where)
-    norms = np.linalg.norm(q, axis=1)
-    if np.abs(norms - 1).max() > 1e-2:
-        k = int(np.argmax(np.abs(norms - 1)))
-        raise DataError(
-            f"estimate for {trial.name} is not a unit quaternion at sample {k} (norm {norms[k]:.4f})",
-            where=where,
-            hint="give unit quaternions, w first",
-        )
-    return q
+def _algorithm(algorithm: Algorithm | str) -> Algorithm:
+    return algorithm if isinstance(algorithm, Algorithm) else get(algorithm)
 
 
 def evaluate_estimates(
@@ -91,7 +58,8 @@ def evaluate_estimates(
             raise DataError(
                 f"no estimate for trial {trial.name}",
                 where=where,
-                hint="name each array after its trial, or select trials with --trials",
+                hint="name each array after its trial, or select only the trials it holds",
+                argument="trials",
             )
         q = check_estimate(estimates[trial.name], trial, where)
         q = earth_frame_to_enu(q, frame, heading_offset_deg)
@@ -99,139 +67,15 @@ def evaluate_estimates(
     return EvalResult(label, scores)
 
 
-def evaluate_algorithm(trials: list[Trial], name: str, variant: str | None = None, **params: float) -> EvalResult:
-    from broadbench.algorithms import get
-
-    algorithm = get(name)
+def evaluate_algorithm(
+    trials: list[Trial], algorithm: Algorithm | str, variant: str | None = None, **params: float
+) -> EvalResult:
+    algorithm = _algorithm(algorithm)
+    name = algorithm.name
     variant, values = algorithm.resolve(variant, params)
     scores = {t.name: trial_rmse(algorithm.estimate(t, variant, **values), t.opt_quat, t.movement) for t in trials}
     label = name if variant == algorithm.default_variant and len(algorithm.variants) == 1 else f"{name}:{variant}"
     return EvalResult(label, scores, params=values)
-
-
-def load_estimates(path: str | Path) -> dict[str, np.ndarray]:
-    """Reads one HDF5, MAT or NPZ file with one (N, 4) array per trial name, or a folder of ``<trial>.csv``."""
-    path = Path(path)
-    if not path.exists():
-        raise DataError("file not found", where=str(path), hint="give an HDF5/MAT/NPZ file or a folder of CSV files")
-    try:
-        if path.is_dir():
-            files = sorted(path.glob("*.csv"))
-            if not files:
-                raise DataError("folder has no .csv files", where=str(path), hint="one <trial name>.csv per trial")
-            return {f.stem: _read_csv(f) for f in files}
-        suffix = path.suffix.lower()
-        if suffix in (".hdf5", ".h5"):
-            import h5py
-
-            with h5py.File(path, "r") as f:
-                return {k: f[k][()] for k in f.keys() if isinstance(f[k], h5py.Dataset)}
-        if suffix == ".mat":
-            import scipy.io
-
-            return {k: v for k, v in scipy.io.loadmat(path).items() if not k.startswith("__")}
-        if suffix == ".npz":
-            with np.load(path) as f:
-                return {k: f[k] for k in f.files}
-    except DataError:
-        raise
-    except (OSError, ValueError, KeyError, EOFError) as e:
-        raise DataError(f"cannot read estimates ({e})", where=str(path)) from None
-    raise DataError(
-        f"unknown estimates file type '{path.suffix}'", where=str(path), hint="use .hdf5, .mat, .npz or a CSV folder"
-    )
-
-
-def _read_csv(path: Path) -> np.ndarray:
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
-    if rows and not _is_number(rows[0][0]):
-        rows = rows[1:]  # header line
-    try:
-        return np.array([[float(v) for v in r] for r in rows if r], dtype=np.float64)
-    except ValueError as e:
-        raise DataError(f"non-numeric value ({e})", where=str(path)) from None
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-        return True
-    except ValueError:
-        return False
-
-
-Status = str
-"""A grid cell's status: ``"ok"``, ``"failed"`` (the algorithm raised, returned NaN/Inf, a wrong shape
-or a non-unit quaternion) or ``"missing"`` (not evaluated, e.g. a partial store)."""
-OK, FAILED, MISSING = "ok", "failed", "missing"
-
-
-@dataclass
-class GridResult:
-    """RMSE of every parameter setting on every trial: ``rmse_deg[s, t, m]`` with m in METRICS order.
-
-    ``status[s, t]`` says whether the cell holds a score; cells that are not ``"ok"`` hold NaN and
-    their reason is in ``reasons[(s, t)]``, so no aggregate can silently skip a failed trial.
-    ``trial_groups`` maps each trial to its trials.json groups (what group tables need).
-    """
-
-    algorithm: str
-    variant: str
-    settings: list[dict[str, float]]
-    trial_names: list[str]
-    rmse_deg: np.ndarray
-    status: np.ndarray | None = None
-    reasons: dict[tuple[int, int], str] = field(default_factory=dict)
-    runtime_s: np.ndarray | None = None
-    version: str = ""
-    trial_groups: dict[str, tuple[str, ...]] = field(default_factory=dict)
-    n_trials_total: int = N_TRIALS_TOTAL
-
-    def __post_init__(self) -> None:
-        # A copy: masking failed cells below must not write into the caller's array.
-        self.rmse_deg = np.array(self.rmse_deg, dtype=float).reshape(len(self.settings), len(self.trial_names), 3)
-        if self.status is None:
-            ok = np.isfinite(self.rmse_deg).all(axis=2)
-            self.status = np.where(ok, OK, FAILED).astype(object)
-            for s, t in zip(*np.nonzero(~ok)):
-                self.reasons.setdefault((int(s), int(t)), "RMSE is NaN/Inf")
-        self.status = np.asarray(self.status, dtype=object)
-        if self.runtime_s is None:
-            self.runtime_s = np.full(self.status.shape, np.nan)
-        # A non-ok cell never carries a number that an aggregate could pick up.
-        self.rmse_deg[~self.ok] = np.nan
-
-    @property
-    def ok(self) -> np.ndarray:
-        """(S, T) bool: the cells that hold a valid score."""
-        return self.status == OK
-
-    @property
-    def n_not_ok(self) -> int:
-        return int((~self.ok).sum())
-
-    def failures(self) -> list[dict]:
-        """Every non-ok cell with its setting, trial, status and reason."""
-        return [
-            {
-                "params": self.settings[s],
-                "trial": self.trial_names[t],
-                "status": str(self.status[s, t]),
-                "reason": self.reasons.get((s, t), ""),
-            }
-            for s, t in zip(*(a.tolist() for a in np.nonzero(~self.ok)))
-        ]
-
-
-def expand_grid(grid: dict[str, list[float]] | list[dict[str, float]]) -> list[dict[str, float]]:
-    """A dict of value lists becomes its Cartesian product (first name varies slowest)."""
-    if isinstance(grid, list):
-        return [dict(s) for s in grid]
-    import itertools
-
-    names = list(grid)
-    return [dict(zip(names, map(float, combo))) for combo in itertools.product(*(grid[n] for n in names))]
 
 
 def _reason(e: BaseException) -> str:
@@ -279,16 +123,14 @@ def _kernel_block(algo, variant: str, trials: list[Trial], settings: list[dict])
     return rmse, status, reasons
 
 
-def evaluate_grid(trials: list[Trial], algorithm: str, grid, variant: str | None = None) -> GridResult:
+def evaluate_grid(trials: list[Trial], algorithm: Algorithm | str, grid, variant: str | None = None) -> GridResult:
     """Every setting of ``grid`` on every trial, in this process. Uses the algorithm's fused kernel when
     it has one, else runs ``estimate`` per setting and trial and scores the trajectory. A cell that
     fails is marked failed with its reason; the other cells are unaffected.
 
     For stored, resumable, parallel or distributed runs use :func:`broadbench.execution.run_grid`.
     """
-    from broadbench.algorithms import get
-
-    algo = get(algorithm)
+    algo = _algorithm(algorithm)
     settings = expand_grid(grid)
     variant, _ = algo.resolve(variant, {})
     resolved = [algo.resolve(variant, s)[1] for s in settings]
@@ -307,7 +149,7 @@ def evaluate_grid(trials: list[Trial], algorithm: str, grid, variant: str | None
                 if reason:
                     reasons[(i, j)] = reason
     return GridResult(
-        algorithm,
+        algo.name,
         variant,
         resolved,
         [t.name for t in trials],

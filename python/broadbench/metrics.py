@@ -16,8 +16,7 @@ from typing import Literal
 
 import numpy as np
 
-from broadbench import _core
-from broadbench.errors import DataError
+from broadbench import _core, checks
 
 
 class Metric(str, Enum):
@@ -62,10 +61,7 @@ class Rmse:
 
 
 def _as_quats(q, what: str) -> np.ndarray:
-    a = np.ascontiguousarray(q, dtype=np.float64)
-    if a.ndim != 2 or a.shape[1] != 4:
-        raise DataError(f"has shape {a.shape}, expected (N, 4) quaternions w first", where=what)
-    return a
+    return checks.rows(q, 4, what, None, kind=None, hint="quaternions w first")
 
 
 def error_angles_numpy(est, reference) -> np.ndarray:
@@ -85,8 +81,7 @@ def error_angles_numpy(est, reference) -> np.ndarray:
 def error_angles(est, reference, *, impl: Literal["rust", "numpy"] = "rust") -> np.ndarray:
     """Per-sample [total, heading, inclination] error in rad, shape (N, 3); NaN where the reference is NaN."""
     e, r = _as_quats(est, "estimate"), _as_quats(reference, "reference")
-    if len(e) != len(r):
-        raise DataError(f"estimate has {len(e)} samples, reference {len(r)}", where="estimate")
+    checks.same_length({"estimate": e, "reference": r}, None, what="argument")
     if impl == "numpy":
         return error_angles_numpy(e, r)
     return _core.error_angles(e, r)
@@ -96,8 +91,7 @@ def trial_rmse(est, reference, movement, *, impl: Literal["rust", "numpy"] = "ru
     """RMSE over movement samples with valid reference, in degrees."""
     e, r = _as_quats(est, "estimate"), _as_quats(reference, "reference")
     m = np.ascontiguousarray(movement, dtype=bool)
-    if not (len(e) == len(r) == len(m)):
-        raise DataError(f"estimate has {len(e)} samples, reference {len(r)}, movement {len(m)}", where="estimate")
+    checks.same_length({"estimate": e, "reference": r, "movement": m}, None, what="argument")
     if impl == "numpy":
         angles = error_angles_numpy(e, r)
         use = m & np.isfinite(r).all(axis=1)

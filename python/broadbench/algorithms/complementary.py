@@ -14,10 +14,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from broadbench import _core
+from broadbench import _core, checks
 from broadbench.algorithms.registry import register
 from broadbench.algorithms.spec import Algorithm, Param
-from broadbench.errors import DataError
 
 # The paper's grids (Section 5): β 0.01…0.30 step 0.01; Kp 0.02…2.0 step 0.02, Ki 0…0.004 step 0.0001.
 BETA_GRID = tuple(round(0.01 * k, 2) for k in range(1, 31))
@@ -56,23 +55,14 @@ MAHONY_PARAMS = (
 
 def imu_arrays(trial, check_finite: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The trial's gyr/acc/mag as C-contiguous float64 (N, 3), checked before any filter runs."""
-    where = str(trial.path) if getattr(trial, "path", None) else trial.name
-    out = []
+    where = checks.where_of(trial)
+    out = {}
     for field, a in (("imu_gyr", trial.gyr), ("imu_acc", trial.acc), ("imu_mag", trial.mag)):
-        a = np.ascontiguousarray(a, dtype=np.float64)
-        if a.ndim != 2 or a.shape[1] != 3:
-            raise DataError(f"field '{field}' has shape {a.shape}, expected (N, 3)", where=where)
-        if check_finite and not np.isfinite(a).all():
-            k = int(np.argmax(~np.isfinite(a).all(axis=1)))
-            raise DataError(
-                f"field '{field}' has NaN/Inf at sample {k}",
-                where=where,
-                hint="IMU channels must be finite; repair or drop those samples",
-            )
-        out.append(a)
-    if not len(out[0]) == len(out[1]) == len(out[2]):
-        raise DataError(f"imu_gyr/imu_acc/imu_mag have {len(out[0])}/{len(out[1])}/{len(out[2])} samples", where=where)
-    return out[0], out[1], out[2]
+        out[field] = a = checks.rows(a, 3, f"field '{field}'", where, kind=None)
+        if check_finite:
+            checks.finite(a, f"field '{field}'", where, hint=checks.FINITE_IMU_HINT)
+    checks.same_length(out, where)
+    return out["imu_gyr"], out["imu_acc"], out["imu_mag"]
 
 
 def grid_trials(trials) -> list[tuple]:

@@ -10,6 +10,7 @@ from typing import Literal
 
 import numpy as np
 
+from broadbench.checks import check_estimate
 from broadbench.errors import SelectionError
 
 Dims = Literal["3D", "6D", "9D"]
@@ -121,8 +122,6 @@ class Algorithm:
         return variant, values
 
     def estimate(self, trial, variant: str | None = None, **params: float) -> np.ndarray:
-        from broadbench.evaluation import check_estimate
-
         variant, values = self.resolve(variant, params)
         q = self.estimator(trial, variant, values)
         return check_estimate(q, trial, where=f"algorithm {self.name}:{variant}")

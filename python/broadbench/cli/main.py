@@ -20,6 +20,7 @@ from broadbench.cli import (
     results_cmd,
     search_cmd,
 )
+from broadbench.cli.options import error_line
 from broadbench.cli.output import err_console
 from broadbench.errors import BroadbenchError
 
@@ -76,7 +77,7 @@ def run(argv: list[str] | None = None) -> int:
     except BroadbenchError as e:
         if _state["debug"]:
             raise
-        err_console.print(Text.assemble(("error:", "red"), " ", e.one_line()), highlight=False)
+        err_console.print(Text.assemble(("error:", "red"), " ", error_line(e)), highlight=False)
         return 2
     except typer.Exit as e:
         return e.exit_code

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from broadbench.errors import SelectionError
+from broadbench.errors import BroadbenchError, SelectionError
 
 DataOpt = Annotated[
     Path | None, typer.Option("--data", help="BROAD folder (default: $BROADBENCH_DATA, then the user data dir)")
@@ -16,6 +16,23 @@ JsonOpt = Annotated[bool, typer.Option("--json", help="print one JSON document i
 TrialsOpt = Annotated[str | None, typer.Option("--trials", help="selection: names, numbers, 24-31, globs, group:NAME")]
 ParamOpt = Annotated[list[str] | None, typer.Option("--param", "-p", help="parameter NAME=VALUE (repeatable)")]
 VariantOpt = Annotated[str | None, typer.Option("--variant", help="algorithm variant")]
+
+FLAGS = {
+    "budget": "--budget",
+    "grid_items": "--grid",
+    "jobs": "--jobs",
+    "optimize": "--optimize",
+    "refine": "--refine",
+    "scheduler": "--scheduler",
+    "trials": "--trials",
+}
+"""The option each library argument is given by, for errors that name an argument (``BroadbenchError.argument``)."""
+
+
+def error_line(e: BroadbenchError) -> str:
+    """The one line an expected error prints: the library's message, plus the option it is about."""
+    flag = FLAGS.get(e.argument or "")
+    return f"{e.one_line()} (option {flag})" if flag else e.one_line()
 
 
 def parse_params(items: list[str] | None) -> dict[str, float]:

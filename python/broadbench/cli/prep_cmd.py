@@ -16,7 +16,7 @@ from broadbench.cli.options import JsonOpt
 from broadbench.cli.output import console, print_json, print_table
 from broadbench.frames import quat_to_rotvec
 
-# broadbench.prep pulls in scipy.signal/optimize (~1 s); every CLI verb would pay for it at start-up,
+# broadbench.prep pulls in scipy.signal/optimize, slow to import; every CLI verb would pay for it at start-up,
 # so each prep verb imports what it runs.
 
 app = typer.Typer(

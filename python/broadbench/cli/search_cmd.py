@@ -10,6 +10,7 @@ import typer
 from broadbench import trials_note
 from broadbench.cli.options import DataOpt, JsonOpt, TrialsOpt, VariantOpt
 from broadbench.cli.output import console, err_console, print_json, print_table
+from broadbench.cli.progress import progress_bar
 from broadbench.data import Dataset
 from broadbench.metrics import METRICS, Metric
 from broadbench.search import SearchSummary, search
@@ -47,7 +48,7 @@ def selection(data, trials, store: Path, jobs: int, scheduler: str | None, json:
         "store": ResultsStore(store),
         "jobs": jobs,
         "scheduler": scheduler,
-        "progress": not json and err_console.is_terminal,
+        "progress": progress_bar if not json and err_console.is_terminal else None,
         "groups": ds.groups,
         "n_trials_total": ds.n_total,
     }

@@ -152,9 +152,9 @@ class Dataset:
         entries = self.select(spec, present_only=True)
         if len(entries) <= 1:
             return [self.load(e) for e in entries]
-        # HDF5/zlib decompression, hashing and NumPy checks release the GIL in part: two threads
-        # load the 30 present trials in 0.9 s instead of 1.3 s. map keeps the order, and the first
-        # bad file (in dataset order) raises, as in a serial loop.
+        # HDF5/zlib decompression, hashing and NumPy checks release the GIL in part, so a second
+        # thread overlaps one file's decompression with another's checks. map keeps the order, and
+        # the first bad file (in dataset order) raises, as in a serial loop.
         with ThreadPoolExecutor(LOAD_THREADS) as pool:
             return list(pool.map(self.load, entries))
 

@@ -8,8 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
+from broadbench import checks
 from broadbench.data import cache
 from broadbench.errors import DataError
+from broadbench.readers import read_arrays
 
 IMU_FIELDS = ("imu_gyr", "imu_acc", "imu_mag")
 FIELDS = IMU_FIELDS + ("opt_quat", "opt_pos", "movement")
@@ -73,48 +75,24 @@ def file_sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def _read_hdf5(path: Path) -> tuple[dict[str, np.ndarray], float, str]:
-    import h5py
-
-    try:
-        with h5py.File(path, "r") as f:
-            arrays = {}
-            for name in FIELDS:
-                if name not in f:
-                    raise DataError(f"field '{name}' is missing", where=str(path), hint=_FETCH_HINT)
-                arrays[name] = f[name][()]
-            if "sampling_rate" not in f.attrs:
-                raise DataError("attribute 'sampling_rate' is missing", where=str(path), hint=_FETCH_HINT)
-            rate = float(np.asarray(f.attrs["sampling_rate"]).reshape(-1)[0])
-            info = f.attrs.get("info", "")
-            return arrays, rate, info.decode() if isinstance(info, bytes) else str(info)
-    except DataError:
-        raise
-    except (OSError, KeyError, ValueError) as e:
-        raise DataError(f"not a readable HDF5 file ({e})", where=str(path), hint=_FETCH_HINT) from None
-
-
-def _read_mat(path: Path) -> tuple[dict[str, np.ndarray], float, str]:
-    import scipy.io
-
-    try:
-        mat = scipy.io.loadmat(path)
-    except (OSError, ValueError, TypeError, EOFError) as e:
-        raise DataError(f"not a readable MAT v5 file ({e})", where=str(path), hint=_FETCH_HINT) from None
-    for name in FIELDS + ("sampling_rate",):
-        if name not in mat:
-            raise DataError(f"field '{name}' is missing", where=str(path), hint=_FETCH_HINT)
-    arrays = {name: mat[name] for name in FIELDS}
-    arrays["movement"] = np.asarray(arrays["movement"]).reshape(-1)
-    info = mat.get("info", np.array([""]))
-    return arrays, float(np.asarray(mat["sampling_rate"]).reshape(-1)[0]), str(np.asarray(info).reshape(-1)[0])
+def _read(path: Path) -> tuple[dict[str, np.ndarray], float, str]:
+    f = read_arrays(path, "trial", formats=("hdf5", "mat"), names=FIELDS + ("sampling_rate", "info"), hint=_FETCH_HINT)
+    f.require(FIELDS, hint=_FETCH_HINT)
+    arrays = {name: f.arrays[name] for name in FIELDS}
+    rate = float(np.asarray(f.sampling_rate(hint=_FETCH_HINT)).reshape(-1)[0])
+    if f.format == "mat":
+        # MAT v5 stores every vector as a matrix.
+        arrays["movement"] = np.asarray(arrays["movement"]).reshape(-1)
+        info = str(np.asarray(f.arrays.get("info", np.array([""]))).reshape(-1)[0])
+    else:
+        info = f.attrs.get("info", "")
+        info = info.decode() if isinstance(info, bytes) else str(info)
+    return arrays, rate, info
 
 
 def validate_arrays(arrays: dict[str, np.ndarray], rate: float, where: str) -> dict[str, np.ndarray]:
     """Checks shapes, dtypes and values; returns float64 / bool contiguous copies."""
-    if not (np.isfinite(rate) and rate > 0):
-        raise DataError(f"sampling_rate is {rate}, expected a positive rate in Hz", where=where)
-    n = None
+    checks.rate(rate, where)
     out: dict[str, np.ndarray] = {}
     for name in FIELDS:
         a = np.asarray(arrays[name])
@@ -125,34 +103,19 @@ def validate_arrays(arrays: dict[str, np.ndarray], rate: float, where: str) -> d
                 raise DataError("field 'movement' has values other than 0/1", where=where)
             a = a.astype(bool)
         else:
-            if a.ndim != 2 or a.shape[1] != _WIDTH[name]:
-                raise DataError(f"field '{name}' has shape {a.shape}, expected (N, {_WIDTH[name]})", where=where)
-            if not np.issubdtype(a.dtype, np.floating):
-                raise DataError(f"field '{name}' has dtype {a.dtype}, expected floating point", where=where)
-            a = np.ascontiguousarray(a, dtype=np.float64)
-        if n is None:
-            n = len(a)
-        elif len(a) != n:
-            raise DataError(f"field '{name}' has {len(a)} samples, expected {n} like imu_gyr", where=where)
+            a = checks.rows(a, _WIDTH[name], f"field '{name}'", where)
         out[name] = a
+    checks.same_length(out, where)
     for name in IMU_FIELDS:
-        bad = ~np.isfinite(out[name]).all(axis=1)
-        if bad.any():
-            raise DataError(
-                f"field '{name}' has NaN/Inf at sample {int(np.argmax(bad))}",
-                where=where,
-                hint="IMU channels must be finite; repair or drop those samples",
-            )
-    q = out["opt_quat"]
-    finite = np.isfinite(q).all(axis=1)
-    norms = np.linalg.norm(q[finite], axis=1)
-    if norms.size and np.abs(norms - 1.0).max() > 1e-3:
-        k = int(np.flatnonzero(finite)[np.argmax(np.abs(norms - 1.0))])
-        raise DataError(
-            f"field 'opt_quat' is not a unit quaternion at sample {k} (norm {np.linalg.norm(q[k]):.4f})",
-            where=where,
-            hint="ground truth must be unit quaternions, w first",
-        )
+        checks.finite(out[name], f"field '{name}'", where, hint=checks.FINITE_IMU_HINT)
+    checks.unit_norm(
+        out["opt_quat"],
+        "field 'opt_quat'",
+        where,
+        tol=1e-3,
+        skip_nan=True,
+        hint="ground truth must be unit quaternions, w first",
+    )
     return out
 
 
@@ -166,13 +129,7 @@ def load_trial(
     if (cached := cache.load(path)) is not None:
         a, rate, info, sha256 = cached
     else:
-        suffix = path.suffix.lower()
-        if suffix in (".hdf5", ".h5"):
-            arrays, rate, info = _read_hdf5(path)
-        elif suffix == ".mat":
-            arrays, rate, info = _read_mat(path)
-        else:
-            raise DataError(f"unknown trial file type '{suffix}'", where=str(path), hint="use .hdf5 or .mat")
+        arrays, rate, info = _read(path)
         a = validate_arrays(arrays, rate, str(path))
         sha256 = file_sha256(path)
         cache.store(path, a, rate, info, sha256)

@@ -5,28 +5,33 @@ from __future__ import annotations
 import itertools
 import math
 import signal
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, ThreadPoolExecutor, wait
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager
 from dataclasses import dataclass
 
 import numpy as np
 
-from broadbench.algorithms import get
+from broadbench.algorithms import Algorithm, get
 from broadbench.data.dataset import Group
 from broadbench.errors import SelectionError
-from broadbench.evaluation import MISSING, OK, GridResult, expand_grid
 from broadbench.execution.worker import Chunk, ChunkResult, TrialRef, prime, run_chunk
+from broadbench.results import MISSING, OK, GridResult, expand_grid
 from broadbench.store import ResultsStore
 
 KERNEL_CELLS_PER_CHUNK = 8192
-"""A fused-kernel chunk: ~0.8 s of kernel time on the paper's trials, so a kill loses little, while the
-per-call costs (converting the trials, ~30 ms; one store transaction) stay a few percent of the run
-(half as large a chunk made the Mahony grid search 0.4 s slower)."""
+"""A fused-kernel chunk: large enough that the per-call costs (converting the trials, one store
+transaction) stay a few percent of its kernel time, small enough that a kill loses under a second of
+work. ``make bench`` measures the search end to end against the kernel alone."""
 KERNEL_LANES = 64
 """Settings per chunk are a multiple of this: the f32 Rust kernels step four 16-lane AVX-512 registers
-(64 settings) at once, and a smaller chunk leaves registers idle (a chunk of 16 runs ~2× slower)."""
+(64 settings) at once, and a smaller chunk leaves registers idle."""
 DASK_CONNECT_TIMEOUT_S = 10.0
+
+Progress = Callable[[int, str], AbstractContextManager[Callable[[int], None]]]
+"""How a run reports progress: ``progress(total, label)`` opens a display of ``total`` cells for the
+run named ``label`` and yields ``advance(n)``, called as each chunk of ``n`` cells lands. The CLI
+supplies a progress bar; the library draws nothing itself."""
 
 
 @dataclass
@@ -108,43 +113,20 @@ def _ignore_sigint() -> None:
 
 
 @contextmanager
-def _progress(enabled: bool, total: int, label: str) -> Iterator:
-    if not enabled or total == 0:
-        yield lambda n: None
-        return
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
-    from broadbench.cli.output import err_console
-
-    columns = (
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("settings×trials"),
-        TextColumn("[progress.data.speed]{task.fields[rate]}"),
-        TimeRemainingColumn(),
-    )
-    with Progress(*columns, console=err_console, transient=False) as bar:
-        task = bar.add_task(label, total=total, rate="")
-
-        def advance(n: int) -> None:
-            bar.advance(task, n)
-            speed = bar.tasks[task].speed
-            bar.update(task, rate=f"{speed:.1f}/s" if speed else "")
-
-        yield advance
+def _silent(total: int, label: str) -> Iterator[Callable[[int], None]]:
+    yield lambda n: None
 
 
 def run_grid(
     trials: list,
-    algorithm: str,
+    algorithm: Algorithm | str,
     grid,
     variant: str | None = None,
     *,
     store: ResultsStore | None = None,
     jobs: int = 1,
     scheduler: str | None = None,
-    progress: bool = False,
+    progress: Progress | None = None,
     groups: list[Group] = (),
     n_trials_total: int | None = None,
     pool: Executor | None = None,
@@ -156,12 +138,13 @@ def run_grid(
     runs on that Dask cluster and workers load the trials by path. Each finished chunk is written to
     the store in one transaction, so an interrupted run resumes where it stopped. ``pool`` (from
     :func:`worker_pool`) reuses one pool across calls, as an optimiser's many small steps want.
+    ``progress`` (see :data:`Progress`) is told of every chunk that lands.
     """
-    algo = get(algorithm)
+    algo = algorithm if isinstance(algorithm, Algorithm) else get(algorithm)
     variant, _ = algo.resolve(variant, {})
     settings = [algo.resolve(variant, s)[1] for s in expand_grid(grid)]
     if jobs < 1:
-        raise SelectionError(f"--jobs {jobs} is not a positive number of processes", hint="e.g. --jobs 4")
+        raise SelectionError(f"jobs={jobs} is not a positive number of processes", hint="e.g. 4", argument="jobs")
     # Without a file, an in-memory store keeps the one code path (and dedups repeated settings).
     store = store if store is not None else ResultsStore(":memory:")
     store.record_dataset(trials, groups, n_trials_total or _total(trials))
@@ -171,9 +154,10 @@ def run_grid(
     fused = algo.grid_kernel is not None
     chunks = _chunks(algo, variant, settings, trials, missing, fused)
 
-    # The result is what was found plus each chunk as it lands: no second lookup (~0.3 s a grid).
+    # The result is what was found plus each chunk as it lands: a second lookup would read the whole grid again.
     where = {_key(c): (srows, tcols) for c, srows, tcols in chunks}
-    with _progress(progress, n_missing, f"{algorithm}:{variant}") as advance:
+    display = progress if progress is not None and n_missing else _silent
+    with display(n_missing, f"{algo.name}:{variant}") as advance:
 
         def land(result: ChunkResult) -> None:
             _store(store, result, algo.version)
@@ -243,7 +227,9 @@ def _run_dask(scheduler: str, chunks: list[Chunk], land) -> None:
     try:
         from distributed import Client, as_completed
     except ImportError:
-        raise SelectionError("--scheduler needs dask.distributed", hint="pip install 'dask[distributed]'") from None
+        raise SelectionError(
+            "a Dask scheduler needs dask.distributed", hint="pip install 'dask[distributed]'", argument="scheduler"
+        ) from None
     try:
         client = Client(scheduler, timeout=DASK_CONNECT_TIMEOUT_S, set_as_default=False)
     except (OSError, TimeoutError) as e:

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from broadbench import checks
 from broadbench.data import load_trial
 from broadbench.errors import DataError
 from broadbench.frames import quat_rotate
@@ -38,6 +39,7 @@ from broadbench.prep.align import AlignResult, align
 from broadbench.prep.annotate import Annotation, annotate_motion
 from broadbench.prep.sync import SyncResult, sync
 from broadbench.prep.write import FORMATS, TrialRecord, atomic_write, write_dataset, write_trial
+from broadbench.readers import read_arrays
 
 _RAW_HINT = "see `broadbench prep build --help` for the raw file fields"
 
@@ -75,48 +77,14 @@ class SyncedRecording:
 
 
 def _read_fields(path: Path, names: tuple[str, ...]) -> tuple[dict[str, np.ndarray], float]:
-    suffix = path.suffix.lower()
-    if not path.is_file():
-        raise DataError("file not found", where=str(path))
-    try:
-        if suffix in (".hdf5", ".h5"):
-            import h5py
-
-            with h5py.File(path, "r") as f:
-                raw = {n: f[n][()] for n in names if n in f}
-                rate = f.attrs.get("sampling_rate", f["sampling_rate"][()] if "sampling_rate" in f else None)
-        elif suffix == ".mat":
-            import scipy.io
-
-            m = scipy.io.loadmat(path)
-            raw, rate = {n: m[n] for n in names if n in m}, m.get("sampling_rate")
-        elif suffix == ".npz":
-            with np.load(path) as z:
-                raw, rate = {n: z[n] for n in names if n in z}, z["sampling_rate"] if "sampling_rate" in z else None
-        else:
-            raise DataError(f"unknown recording file type '{suffix}'", where=str(path), hint="use .hdf5, .mat or .npz")
-    except DataError:
-        raise
-    except (OSError, KeyError, ValueError, TypeError) as e:
-        raise DataError(f"not a readable recording ({e})", where=str(path), hint=_RAW_HINT) from None
-    for n in names:
-        if n not in raw:
-            raise DataError(f"field '{n}' is missing", where=str(path), hint=_RAW_HINT)
-    if rate is None:
-        raise DataError("field 'sampling_rate' is missing", where=str(path), hint=_RAW_HINT)
-    rate = float(np.asarray(rate, float).reshape(-1)[0])
-    if not (np.isfinite(rate) and rate > 0):
-        raise DataError(f"sampling_rate is {rate}, expected a positive rate in Hz", where=str(path))
-    out = {}
-    for n, width in zip(names, [4 if n == "opt_quat" else 3 for n in names]):
-        a = np.asarray(raw[n], float)
-        if a.ndim != 2 or a.shape[1] != width:
-            raise DataError(f"field '{n}' has shape {a.shape}, expected (N, {width})", where=str(path), hint=_RAW_HINT)
-        out[n] = np.ascontiguousarray(a)
-    if len({len(a) for a in out.values()}) != 1:
-        raise DataError(
-            "fields have different lengths: " + ", ".join(f"{n} {len(a)}" for n, a in out.items()), where=str(path)
-        )
+    f = read_arrays(path, "recording", names=names + ("sampling_rate",), hint=_RAW_HINT)
+    f.require(names, hint=_RAW_HINT)
+    rate = checks.rate(f.sampling_rate(hint=_RAW_HINT), str(path))
+    out = {
+        n: checks.rows(f.arrays[n], 4 if n == "opt_quat" else 3, f"field '{n}'", str(path), kind=None, hint=_RAW_HINT)
+        for n in names
+    }
+    checks.same_length(out, str(path))
     return out, rate
 
 
@@ -124,13 +92,7 @@ def read_imu(path: str | Path) -> ImuRecording:
     path = Path(path)
     f, rate = _read_fields(path, ("imu_gyr", "imu_acc", "imu_mag"))
     for n, a in f.items():
-        bad = ~np.isfinite(a).all(axis=1)
-        if bad.any():
-            raise DataError(
-                f"field '{n}' has NaN/Inf at sample {int(np.argmax(bad))}",
-                where=str(path),
-                hint="IMU channels must be finite; repair or drop those samples",
-            )
+        checks.finite(a, f"field '{n}'", str(path), hint=checks.FINITE_IMU_HINT)
     return ImuRecording(f["imu_gyr"], f["imu_acc"], f["imu_mag"], rate, path)
 
 

@@ -28,7 +28,7 @@ from broadbench.frames import quat_normalize, quat_slerp
 from broadbench.prep.signals import backward_rate, dilate, fill_gaps, lowpass, valid_rows
 
 COARSE_STEP_S = 0.01
-"""Grid of the coarse offset search; the issue requires ≤ 100 ms (coarser grids find wrong minima on fast motion)."""
+"""Grid of the coarse offset search (s); it must stay at or below 0.1 s: coarser grids find wrong minima on fast motion."""
 GAP_MARGIN_S = 0.1
 """Samples this close to an OMC gap are left out of the fit: filling and filtering distort them."""
 MAX_DRIFT_PPM = 1000.0

@@ -1,4 +1,4 @@
-"""What a report is drawn from: per algorithm, the search summary (issue 4's JSON contract) and,
+"""What a report is drawn from: per algorithm, the search summary (the ``broadbench search --json`` document) and,
 where the store has one, the grid of every setting × trial behind it.
 
 Reports only read these; nothing here runs an algorithm. For a 6D algorithm (gyroscope and
@@ -16,8 +16,8 @@ import numpy as np
 
 from broadbench import N_TRIALS_TOTAL
 from broadbench.errors import DataError
-from broadbench.evaluation import GridResult
 from broadbench.metrics import METRICS, Metric, Rmse
+from broadbench.results import GridResult
 
 _REQUIRED = ("algorithm", "variant", "n_trials", "n_trials_total", "tagp", "itop", "groups", "trials")
 

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from broadbench.data.dataset import Group
-from broadbench.evaluation import GridResult
 from broadbench.metrics import METRICS, Metric
+from broadbench.results import GridResult
 
 
 @dataclass

@@ -13,9 +13,9 @@ from broadbench.algorithms import get
 from broadbench.algorithms.spec import Algorithm
 from broadbench.data.dataset import Group
 from broadbench.errors import SelectionError
-from broadbench.evaluation import GridResult, expand_grid
-from broadbench.execution import run_grid, worker_pool
+from broadbench.execution import Progress, run_grid, worker_pool
 from broadbench.metrics import METRICS, Metric
+from broadbench.results import GridResult, expand_grid
 from broadbench.search.grid import parse_grid_item, resolve_grid, search_bounds
 from broadbench.search.summary import N_BOOTSTRAP, SearchSummary, best_common, summarize
 from broadbench.store import ResultsStore, canonical_params
@@ -41,7 +41,7 @@ class _Runner:
         self.last: GridResult | None = None
 
     def run(self, settings: list[dict[str, float]], progress: bool = True) -> GridResult:
-        options = {**self.options, "progress": self.options["progress"] and progress}
+        options = {**self.options, "progress": self.options["progress"] if progress else None}
         result = run_grid(self.trials, self.algorithm, settings, self.variant, store=self.store, **options)
         self.computed += result.computed
         for s in result.grid.settings:
@@ -59,7 +59,7 @@ class _Runner:
             list(self.seen.values()),
             self.variant,
             store=self.store,
-            **{**self.options, "progress": False},
+            **{**self.options, "progress": None},
         ).grid
 
 
@@ -72,7 +72,7 @@ def search(
     store: ResultsStore | None = None,
     jobs: int = 1,
     scheduler: str | None = None,
-    progress: bool = False,
+    progress: Progress | None = None,
     groups: list[Group] = (),
     n_trials_total: int | None = None,
     optimize: bool = False,
@@ -96,13 +96,14 @@ def search(
     objective = Metric(objective) if objective else _tune_on(algo, variant)
     if optimize and refine:
         raise SelectionError(
-            "--optimize and --refine exclude each other",
-            hint="--refine polishes a grid optimum; --optimize searches without a grid",
+            "optimize and refine exclude each other",
+            hint="refine polishes a grid optimum; optimize searches without a grid",
+            argument="refine",
         )
     if (optimize or refine) and not algo.params:
         raise SelectionError(f"algorithm '{algorithm}' has no parameters to optimise", hint="run a plain search")
     if budget is not None and budget < 1:
-        raise SelectionError(f"--budget {budget} must be at least 1")
+        raise SelectionError(f"budget={budget} must be at least 1", argument="budget")
     options = {
         "jobs": jobs,
         "scheduler": scheduler,
@@ -289,7 +290,7 @@ def _refine(runner: _Runner, algo: Algorithm, grid: dict[str, list[float]], budg
     current = runner.everything()
     s, _, _ = best_common(current.rmse_deg[:, :, METRICS.index(metric)], current.ok)
     if s is None:
-        raise SelectionError("--refine found no grid setting without failures to start from")
+        raise SelectionError("refine found no grid setting without failures to start from", argument="refine")
     start = current.settings[s]
     bounds = {}
     for name, values in grid.items():

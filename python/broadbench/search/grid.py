@@ -40,7 +40,7 @@ def parse_grid_item(item: str) -> tuple[str, list[float]]:
     name, sep, spec = item.partition("=")
     name, spec = name.strip(), spec.strip().replace(" ", "")
     if not sep or not name or not spec:
-        raise SelectionError(f"--grid '{item}' is not NAME=VALUES", hint=_HINT)
+        raise SelectionError(f"grid item '{item}' is not NAME=VALUES", hint=_HINT, argument="grid_items")
     try:
         if spec.startswith("log:"):
             parts = spec[4:].split(":")
@@ -55,9 +55,9 @@ def parse_grid_item(item: str) -> tuple[str, list[float]]:
         else:
             values = [float(v) for v in spec.split(",")]
     except ValueError as e:
-        raise SelectionError(f"--grid '{item}' cannot be read ({e})", hint=_HINT) from None
+        raise SelectionError(f"grid item '{item}' cannot be read ({e})", hint=_HINT, argument="grid_items") from None
     if not all(math.isfinite(v) for v in values):
-        raise SelectionError(f"--grid '{item}' has a non-finite value", hint=_HINT)
+        raise SelectionError(f"grid item '{item}' has a non-finite value", hint=_HINT, argument="grid_items")
     return name, sorted(set(values))
 
 
@@ -84,7 +84,9 @@ def resolve_grid(algorithm: Algorithm, items: list[str] | None = None) -> dict[s
             name, values = parse_grid_item(item)
             param = algorithm.param(name)
             if name in grid:
-                raise SelectionError(f"--grid gives parameter '{name}' twice", hint="give each parameter once")
+                raise SelectionError(
+                    f"the grid gives parameter '{name}' twice", hint="give each parameter once", argument="grid_items"
+                )
             grid[name] = [param.check(v) for v in values]
     else:
         grid = {p.name: default_values(p) for p in algorithm.params}
@@ -92,7 +94,8 @@ def resolve_grid(algorithm: Algorithm, items: list[str] | None = None) -> dict[s
     if size > MAX_SETTINGS:
         raise SelectionError(
             f"the grid has {size} settings, more than {MAX_SETTINGS}",
-            hint="use coarser steps, or --optimize for continuous search",
+            hint="use coarser steps, or a continuous search (optimize)",
+            argument="grid_items",
         )
     return grid
 

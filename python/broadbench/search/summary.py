@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from broadbench.data.dataset import Group
-from broadbench.evaluation import GridResult
 from broadbench.metrics import METRICS, Metric
+from broadbench.results import GridResult
 
 LOGO_CATEGORIES = ("motion", "disturbance")
 """Leave-one-group-out holds out one group of these categories at a time: in BROAD they partition

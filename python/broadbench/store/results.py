@@ -16,7 +16,7 @@ import numpy as np
 from broadbench import N_TRIALS_TOTAL
 from broadbench.data.dataset import Group
 from broadbench.errors import DataError, SelectionError
-from broadbench.evaluation import MISSING, OK, GridResult
+from broadbench.results import MISSING, OK, GridResult
 
 DEFAULT_STORE = "broadbench-results.sqlite"
 SCHEMA_VERSION = "1"

@@ -31,7 +31,7 @@ def model_path() -> str:
 
 @lru_cache(maxsize=1)
 def _network():
-    # Loading the ONNX session costs ~0.1 s; one per process is enough (predict() keeps no state).
+    # Loading the ONNX session is the slow part; one per process is enough (predict() keeps no state).
     return require("riann", "riann").RIANN(model_path())
 
 

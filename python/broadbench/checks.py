@@ -1,0 +1,100 @@
+"""Array checks at every boundary: readers, algorithm outputs, metric inputs.
+
+One function per property (shape and dtype, length, finiteness, unit norm, sampling rate); each
+raises a one-line :class:`~broadbench.errors.DataError` that names the array (``subject``), the
+file or caller (``where``) and, for rows, the first offending sample.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from broadbench.errors import DataError
+
+FINITE_IMU_HINT = "IMU channels must be finite; repair or drop those samples"
+
+
+def where_of(trial) -> str:
+    """How errors name a trial: its file when it has one, else its name."""
+    return str(trial.path) if getattr(trial, "path", None) else trial.name
+
+
+def rows(
+    a,
+    width: int,
+    subject: str,
+    where: str | None,
+    *,
+    n: int | None = None,
+    kind: type[np.generic] | None = np.floating,
+    hint: str | None = None,
+) -> np.ndarray:
+    """``a`` as a C-contiguous float64 (N, width) array; ``n`` (when given) is the N the message expects.
+
+    ``kind`` is the dtype family the input must have (``np.floating``, ``np.number``), or None to
+    convert whatever NumPy can."""
+    a = np.asarray(a) if kind is not None else np.asarray(a, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != width:
+        raise DataError(f"{subject} has shape {a.shape}, expected ({n or 'N'}, {width})", where=where, hint=hint)
+    if kind is not None and not np.issubdtype(a.dtype, kind):
+        expected = "floating point" if kind is np.floating else "numbers"
+        raise DataError(f"{subject} has dtype {a.dtype}, expected {expected}", where=where, hint=hint)
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def length(a, n: int, subject: str, where: str | None, *, like: str = "", hint: str | None = None) -> None:
+    """``a`` has ``n`` samples (``like`` names what set ``n``)."""
+    if len(a) != n:
+        like = f" like {like}" if like else ""
+        raise DataError(f"{subject} has {len(a)} samples, expected {n}{like}", where=where, hint=hint)
+
+
+def same_length(arrays: Mapping[str, np.ndarray], where: str | None, *, what: str = "field") -> int:
+    """All arrays have the length of the first; returns it."""
+    names = list(arrays)
+    n = len(arrays[names[0]])
+    for name in names[1:]:
+        length(arrays[name], n, f"{what} '{name}'", where, like=names[0])
+    return n
+
+
+def finite(a: np.ndarray, subject: str, where: str | None, *, hint: str | None = None) -> None:
+    """Every row of ``a`` is finite."""
+    bad = ~np.isfinite(a).reshape(len(a), -1).all(axis=1)
+    if bad.any():
+        raise DataError(f"{subject} has NaN/Inf at sample {int(np.argmax(bad))}", where=where, hint=hint)
+
+
+def unit_norm(
+    q: np.ndarray, subject: str, where: str | None, *, tol: float, skip_nan: bool = False, hint: str | None = None
+) -> None:
+    """Every row of ``q`` has norm 1 within ``tol``; ``skip_nan`` leaves out non-finite rows (lost tracking)."""
+    index = np.flatnonzero(np.isfinite(q).all(axis=1)) if skip_nan else np.arange(len(q))
+    norms = np.linalg.norm(q[index], axis=1)
+    if norms.size and np.abs(norms - 1.0).max() > tol:
+        worst = int(np.argmax(np.abs(norms - 1.0)))
+        raise DataError(
+            f"{subject} is not a unit quaternion at sample {int(index[worst])} (norm {norms[worst]:.4f})",
+            where=where,
+            hint=hint,
+        )
+
+
+def rate(value, where: str | None) -> float:
+    """A sampling rate: a positive, finite number of Hz."""
+    value = float(np.asarray(value, dtype=float).reshape(-1)[0])
+    if not (np.isfinite(value) and value > 0):
+        raise DataError(f"sampling_rate is {value}, expected a positive rate in Hz", where=where)
+    return value
+
+
+def check_estimate(q, trial, where: str) -> np.ndarray:
+    """An algorithm's or user's trajectory for ``trial``: (N, 4) unit quaternions, one per IMU sample."""
+    subject = f"estimate for {trial.name}"
+    q = rows(q, 4, subject, where, n=trial.n_samples, kind=np.number)
+    length(q, trial.n_samples, subject, where, like="the trial", hint="estimates need one quaternion per IMU sample")
+    finite(q, subject, where)
+    unit_norm(q, subject, where, tol=1e-2, hint="give unit quaternions, w first")
+    return q
