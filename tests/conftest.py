@@ -1,4 +1,12 @@
-"""Shared fixtures. The real BROAD data is found through $BROADBENCH_DATA (CI: ../shared/broad)."""
+"""Shared fixtures.
+
+Two datasets: the full BROAD data, found through $BROADBENCH_DATA (CI sets it; ``make`` uses
+../shared/broad when it sits beside the checkout), and ``tests/data/broad``, a few seconds cut from
+three BROAD trials that ships with the tests. Tests that need the full data carry the ``dataset``
+marker (tests asking for the ``dataset``, ``data_dir`` or ``trial02`` fixtures get it automatically)
+and are skipped, with the reason, when $BROADBENCH_DATA is not set. Without it, code that looks the
+data up itself (the CLI, README examples) finds the small cut through $BROADBENCH_DATA.
+"""
 
 from __future__ import annotations
 
@@ -11,26 +19,40 @@ import pytest
 
 from broadbench.data import Dataset
 
+SMALL_DIR = Path(__file__).parent / "data" / "broad"
+FULL_FIXTURES = {"dataset", "data_dir", "trial02"}
+_FULL: dict[str, Path | None] = {"dir": None}
+SKIP_REASON = "needs the full BROAD dataset: set BROADBENCH_DATA to a BROAD folder"
+
 
 def pytest_configure(config):
     # Decoded trials are cached per test session, never in the user's cache directory.
     import tempfile
 
     os.environ.setdefault("BROADBENCH_CACHE", tempfile.mkdtemp(prefix="broadbench-cache-"))
-
-
-def _data_dir() -> Path:
+    config.addinivalue_line("markers", "dataset: needs the full BROAD dataset ($BROADBENCH_DATA); skipped without it")
     value = os.environ.get("BROADBENCH_DATA")
-    if not value or not Path(value).is_dir():
-        raise pytest.UsageError(
-            "set BROADBENCH_DATA to a BROAD folder (e.g. ../shared/broad); the tests need real trials"
-        )
-    return Path(value)
+    if value:
+        if not Path(value).is_dir():
+            raise pytest.UsageError(f"BROADBENCH_DATA={value} is not a folder; point it at a BROAD folder or unset it")
+        _FULL["dir"] = Path(value)
+    else:
+        os.environ["BROADBENCH_DATA"] = str(SMALL_DIR)
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if FULL_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.dataset)
+        if _FULL["dir"] is None and item.get_closest_marker("dataset"):
+            item.add_marker(pytest.mark.skip(reason=SKIP_REASON))
 
 
 @pytest.fixture(scope="session")
 def data_dir() -> Path:
-    return _data_dir()
+    if _FULL["dir"] is None:
+        pytest.skip(SKIP_REASON)
+    return _FULL["dir"]
 
 
 @pytest.fixture(scope="session")
@@ -41,6 +63,18 @@ def dataset(data_dir) -> Dataset:
 @pytest.fixture(scope="session")
 def trial02(dataset):
     return dataset.load("02_undisturbed_slow_rotation_B")
+
+
+@pytest.fixture(scope="session")
+def small() -> Dataset:
+    """The cut of three BROAD trials in tests/data/broad (always present)."""
+    return Dataset.open(SMALL_DIR)
+
+
+@pytest.fixture(scope="session")
+def small02(small):
+    """4000 samples (14 s) of trial 02, slow rotation, from 1000 samples before its movement phase."""
+    return small.load("02_undisturbed_slow_rotation_B")
 
 
 def write_broad_hdf5(path: Path, fields: dict, rate: float = 2000 / 7, info: str = "synthetic") -> Path:

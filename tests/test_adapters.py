@@ -6,8 +6,6 @@ filters reach) cannot pass with a wrong conversion."""
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import ahrs.filters
 import imufusion
 import numpy as np
@@ -23,26 +21,8 @@ from broadbench.frames import EarthFrame, quat_conj
 from broadbench.metrics import trial_rmse
 
 
-def head(trial, n: int):
-    """The first n samples (the pure-Python filters take ~100 µs per sample)."""
-    return replace(
-        trial,
-        gyr=trial.gyr[:n],
-        acc=trial.acc[:n],
-        mag=trial.mag[:n],
-        opt_quat=trial.opt_quat[:n],
-        opt_pos=trial.opt_pos[:n],
-        movement=np.ones(n, dtype=bool),
-    )
-
-
 def rmse(q, trial):
     return trial_rmse(q, trial.opt_quat, trial.movement)
-
-
-@pytest.fixture(scope="module")
-def short02(trial02):
-    return head(trial02, 6000)
 
 
 @pytest.fixture(scope="module")
@@ -63,20 +43,20 @@ def trial24(dataset):
         ("6D-no-motion-bias", "quat6D", {"motionBiasEstEnabled": False}),
     ],
 )
-def test_vqf_equals_the_library(trial02, variant, key, kwargs):
-    mag = trial02.mag if key == "quat9D" else None
-    direct = vqf.VQF(1 / trial02.rate, tauAcc=1.5, tauMag=20.0, **kwargs).updateBatch(trial02.gyr, trial02.acc, mag)[
+def test_vqf_equals_the_library(small02, variant, key, kwargs):
+    mag = small02.mag if key == "quat9D" else None
+    direct = vqf.VQF(1 / small02.rate, tauAcc=1.5, tauMag=20.0, **kwargs).updateBatch(small02.gyr, small02.acc, mag)[
         key
     ]
-    np.testing.assert_array_equal(get("vqf").estimate(trial02, variant, tauAcc=1.5, tauMag=20.0), direct)
+    np.testing.assert_array_equal(get("vqf").estimate(small02, variant, tauAcc=1.5, tauMag=20.0), direct)
 
 
-def test_vqf_basic_and_offline_equal_the_library(trial02):
-    ts = 1 / trial02.rate
-    basic = vqf.BasicVQF(ts).updateBatch(trial02.gyr, trial02.acc, trial02.mag)["quat9D"]
-    np.testing.assert_array_equal(get("vqf-basic").estimate(trial02, "9D"), basic)
-    offline = vqf.offlineVQF(trial02.gyr, trial02.acc, None, ts, {"tauAcc": 2.0})["quat6D"]
-    np.testing.assert_array_equal(get("vqf-offline").estimate(trial02, "6D", tauAcc=2.0), offline)
+def test_vqf_basic_and_offline_equal_the_library(small02):
+    ts = 1 / small02.rate
+    basic = vqf.BasicVQF(ts).updateBatch(small02.gyr, small02.acc, small02.mag)["quat9D"]
+    np.testing.assert_array_equal(get("vqf-basic").estimate(small02, "9D"), basic)
+    offline = vqf.offlineVQF(small02.gyr, small02.acc, None, ts, {"tauAcc": 2.0})["quat6D"]
+    np.testing.assert_array_equal(get("vqf-offline").estimate(small02, "6D", tauAcc=2.0), offline)
 
 
 def test_vqf_error_is_plausible_on_real_trials(trial02, trial24):
@@ -101,17 +81,17 @@ def test_six_d_variants_are_flagged():
 # --- imufusion -----------------------------------------------------------------------------------
 
 
-def test_fusion_equals_the_library_with_converted_units(short02):
+def test_fusion_equals_the_library_with_converted_units(small02):
     ahrs = imufusion.Ahrs()
     s = imufusion.AhrsSettings()
-    s.sample_rate, s.convention, s.gain = short02.rate, imufusion.CONVENTION_ENU, 0.3
+    s.sample_rate, s.convention, s.gain = small02.rate, imufusion.CONVENTION_ENU, 0.3
     s.acceleration_rejection, s.magnetic_rejection, s.rejection_timeout = 10.0, 10.0, 5.0
     ahrs.set_settings(s)
-    direct = np.empty((short02.n_samples, 4))
-    for k in range(short02.n_samples):
-        ahrs.update(np.degrees(short02.gyr[k]), short02.acc[k] / 9.80665, short02.mag[k])
+    direct = np.empty((small02.n_samples, 4))
+    for k in range(small02.n_samples):
+        ahrs.update(np.degrees(small02.gyr[k]), small02.acc[k] / 9.80665, small02.mag[k])
         direct[k] = ahrs.get_quaternion()
-    np.testing.assert_array_equal(get("fusion").estimate(short02, "9D", gain=0.3), direct)
+    np.testing.assert_array_equal(get("fusion").estimate(small02, "9D", gain=0.3), direct)
 
 
 def test_fusion_sets_the_convention_the_constructor_ignores():
@@ -156,27 +136,27 @@ AHRS_CASES = [("madgwick", "9D"), ("madgwick", "6D"), ("mahony", "9D"), ("mahony
 
 
 @pytest.mark.parametrize("key, variant", AHRS_CASES)
-def test_ahrs_adapters_convert_the_library_output(short02, key, variant):
+def test_ahrs_adapters_convert_the_library_output(small02, key, variant):
     filters = ahrs.filters
     spec = ahrs_filters._FILTERS[key]
     params = {p.name: p.default for p in spec.params}
     direct = getattr(filters, spec.cls)(
-        gyr=short02.gyr,
-        acc=spec.acc_sign * short02.acc,
-        mag=short02.mag if variant == "9D" else None,
-        frequency=short02.rate,
+        gyr=small02.gyr,
+        acc=spec.acc_sign * small02.acc,
+        mag=small02.mag if variant == "9D" else None,
+        frequency=small02.rate,
         **spec.kwargs(params),
     ).Q
-    q = get(f"ahrs-{key}").estimate(short02, variant)
+    q = get(f"ahrs-{key}").estimate(small02, variant)
     np.testing.assert_allclose(q, ahrs_filters.to_enu(key, direct), atol=1e-12)
-    r = rmse(q, short02)
+    r = rmse(q, small02)
     assert r.inclination < 3.0, r  # measured 0.2–0.8°
     if variant == "9D":
         assert r.total < 5.0, r  # measured 0.6–2.1°
         # The stated frame matters: the library output taken as ENU is ≥ 45° off (90° NWU, 180° NED).
         if spec.frame is not EarthFrame.ENU:
             as_if_enu = quat_conj(direct) if spec.conjugate else direct
-            assert rmse(as_if_enu, short02).total > 45.0
+            assert rmse(as_if_enu, small02).total > 45.0
 
 
 # --- riann ---------------------------------------------------------------------------------------

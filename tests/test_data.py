@@ -51,8 +51,9 @@ def test_dataset_counts_each_trial_once(dataset):
         ("07_undisturbed_fast_rotation_B", [7]),
     ],
 )
-def test_selection(dataset, spec, expected):
-    assert [e.number for e in dataset.select(spec)] == expected
+def test_selection(small, spec, expected):
+    # Selection reads trials.json, so the small cut (BROAD's trials.json, 3 trials present) selects as BROAD does.
+    assert [e.number for e in small.select(spec)] == expected
 
 
 def test_selection_of_group_includes_missing_unless_present_only(dataset):
@@ -67,9 +68,9 @@ def test_selection_of_group_includes_missing_unless_present_only(dataset):
     "spec, message",
     [("99", "no trial matches '99'"), ("group:nope", "unknown group 'nope'"), ("bogus_name", "no trial matches")],
 )
-def test_unknown_selection_is_an_error(dataset, spec, message):
+def test_unknown_selection_is_an_error(small, spec, message):
     with pytest.raises(SelectionError, match=message):
-        dataset.select(spec)
+        small.select(spec)
 
 
 def test_location_precedence(monkeypatch, tmp_path):

@@ -92,16 +92,16 @@ def test_cli_eval_estimates_json_contract(tmp_path, two_trials, capsys):
 @pytest.mark.parametrize(
     "make, message",
     [
-        (lambda t: t.opt_quat[:-5], "has 53235 samples, expected 53240 like the trial"),
-        (lambda t: np.zeros((t.n_samples, 3)), r"has shape \(53240, 3\)"),
+        (lambda t: t.opt_quat[:-5], "has 3995 samples, expected 4000 like the trial"),
+        (lambda t: np.zeros((t.n_samples, 3)), r"has shape \(4000, 3\)"),
         (lambda t: np.full((t.n_samples, 4), np.nan), "NaN/Inf at sample 0"),
         (lambda t: np.tile([2.0, 0, 0, 0], (t.n_samples, 1)), "not a unit quaternion"),
     ],
 )
-def test_cli_bad_estimates_one_line_exit_2(tmp_path, dataset, capsys, make, message):
-    t = dataset.load("2")
+def test_cli_bad_estimates_one_line_exit_2(tmp_path, small, capsys, make, message):
+    t = small.load("2")
     np.savez(tmp_path / "bad.npz", **{t.name: make(t)})
-    assert run(["eval", "--estimates", str(tmp_path / "bad.npz"), "--trials", "2"]) == 2
+    assert run(["eval", "--estimates", str(tmp_path / "bad.npz"), "--trials", "2", "--data", str(small.root)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error:") and "bad.npz" in err and len(err.splitlines()) == 1
     assert __import__("re").search(message, err)
@@ -132,11 +132,11 @@ def test_debug_flag_shows_traceback():
         run(["--debug", "eval", "nosuchalgo"])
 
 
-def test_strapdown_matches_scipy_integration(trial02):
+def test_strapdown_matches_scipy_integration(small02):
     n = 3000
-    q0 = trial02.first_valid_reference()
-    est = get("strapdown").estimate(trial02)[:n]
-    steps = Rotation.from_rotvec(trial02.gyr[:n] / trial02.rate)
+    q0 = small02.first_valid_reference()
+    est = get("strapdown").estimate(small02)[:n]
+    steps = Rotation.from_rotvec(small02.gyr[:n] / small02.rate)
     r = Rotation.from_quat(np.roll(q0, -1))
     expected = []
     for k in range(n):
@@ -168,6 +168,7 @@ def test_triad_is_exact_for_noise_free_static_sensor():
     np.testing.assert_allclose(np.abs(np.sum(est * q_true, axis=1)), 1.0, atol=1e-12)
 
 
+@pytest.mark.dataset
 def test_data_list_json_contract(capsys):
     assert run(["data", "list", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)

@@ -53,12 +53,12 @@ def head(trial, start, n):
 
 
 @pytest.fixture(scope="module")
-def motion(dataset):
-    # 1500 samples (5 s) of fast translation from the start of its motion phase, and the same with
+def motion(small):
+    # 1400 samples (5 s) of fast translation from just before its motion phase, and the same with
     # exactly-zero magnetometer (6D update) and accelerometer (no correction) samples mixed in.
-    t = dataset.load("16_undisturbed_fast_translation_B")
+    t = small.load("16_undisturbed_fast_translation_B")
     start = int(np.argmax(t.movement)) - 200
-    plain = head(t, start, 1500)
+    plain = head(t, start, 1400)
     mag, acc = plain.mag.copy(), plain.acc.copy()
     mag[300:700] = 0.0
     acc[800:820] = 0.0
@@ -107,21 +107,18 @@ def test_mahony_f64_equals_float64_transcription(motion):
     assert np.abs(got - want).max() < 1e-14
 
 
-def test_f32_and_f64_variants_are_close_but_not_equal(trial02):
-    a = get("madgwick").estimate(trial02, "fixed", beta=0.12)
-    b = get("madgwick").estimate(trial02, "fixed64", beta=0.12)
-    ra, rb = (trial_rmse(q, trial02.opt_quat, trial02.movement) for q in (a, b))
+def test_f32_and_f64_variants_are_close_but_not_equal(small02):
+    a = get("madgwick").estimate(small02, "fixed", beta=0.12)
+    b = get("madgwick").estimate(small02, "fixed64", beta=0.12)
+    ra, rb = (trial_rmse(q, small02.opt_quat, small02.movement) for q in (a, b))
     # Precision alone: well inside the 0.01° reference tolerance, yet visible.
     assert 0 < abs(ra.total - rb.total) < 0.01
 
 
 @pytest.fixture(scope="module")
-def short_trials(dataset):
-    # Two trials of different lengths (the kernels schedule longest first), 6000 samples max.
-    return [
-        head(dataset.load("02_undisturbed_slow_rotation_B"), 10000, 6000),
-        head(dataset.load("32_disturbed_attached_magnet_1cm"), 9000, 4000),
-    ]
+def short_trials(small):
+    # Two trials of different lengths (the kernels schedule longest first): 4000 and 2400 samples.
+    return [small.load("02_undisturbed_slow_rotation_B"), small.load("32_disturbed_attached_magnet_1cm")]
 
 
 MADGWICK_SETTINGS = [{"beta": b} for b in np.linspace(0.0, 0.5, 37)]  # not a multiple of any lane width
@@ -171,9 +168,8 @@ def test_grid_of_one_setting_equals_row_of_larger_grid(short_trials):
     np.testing.assert_array_equal(one[0], many[1])
 
 
-def test_grid_of_100000_settings(dataset):
-    full = dataset.load("02_undisturbed_slow_rotation_B")
-    t = head(full, int(np.argmax(full.movement)) - 10, 40)
+def test_grid_of_100000_settings(small02):
+    t = head(small02, int(np.argmax(small02.movement)) - 10, 40)
     assert t.movement.any() and not t.movement.all()
     gains = np.linspace(0.0, 3.0, 100_000)
     g = mahony_grid([t], "xio", [{"Kp": k, "Ki": 0.001} for k in gains])
@@ -183,12 +179,12 @@ def test_grid_of_100000_settings(dataset):
         np.testing.assert_allclose(np.rad2deg(g[i, 0]), [r.total, r.heading, r.inclination], **F32_METRIC)
 
 
-def test_one_sample_trial(trial02):
-    t = head(trial02, 20000, 1)
+def test_one_sample_trial(small02):
+    t = head(small02, 2000, 1)
     for name, params in (("madgwick", {"beta": 0.1}), ("mahony", {"Kp": 0.5})):
         q = get(name).estimate(t, **params)
         assert q.shape == (1, 4) and abs(np.linalg.norm(q[0]) - 1) < 1e-6
-    g = madgwick_grid([t, head(trial02, 0, 1)], "xio", [{"beta": 0.1}])
+    g = madgwick_grid([t, head(small02, 0, 1)], "xio", [{"beta": 0.1}])
     # The first sample counts (movement, valid reference) only in the motion phase.
     assert g.shape == (1, 2, 3) and np.isfinite(g[0, 0]).all() == bool(t.movement[0])
 
@@ -232,15 +228,15 @@ def test_non_finite_input_is_a_data_error_before_running(motion, field, value):
         _core.madgwick(t.gyr, t.acc, t.mag, t.rate, 0.1)
 
 
-def test_bad_parameters_and_variants_are_selection_errors(trial02):
+def test_bad_parameters_and_variants_are_selection_errors(small02):
     with pytest.raises(SelectionError, match="beta=-0.1"):
-        get("madgwick").estimate(trial02, beta=-0.1)
+        get("madgwick").estimate(small02, beta=-0.1)
     with pytest.raises(SelectionError, match="no variant 'f64'"):
-        get("madgwick").estimate(trial02, "f64")
+        get("madgwick").estimate(small02, "f64")
     with pytest.raises(SelectionError, match="no parameter 'beta'"):
-        get("mahony").estimate(trial02, beta=0.1)
+        get("mahony").estimate(small02, beta=0.1)
     with pytest.raises(ValueError, match="expected xio, fixed or fixed64"):
-        _core.madgwick(trial02.gyr, trial02.acc, trial02.mag, trial02.rate, 0.1, "float")
+        _core.madgwick(small02.gyr, small02.acc, small02.mag, small02.rate, 0.1, "float")
 
 
 def test_registry_declares_params_and_paper_grids():
@@ -254,13 +250,14 @@ def test_registry_declares_params_and_paper_grids():
 
 
 def test_cli_eval_madgwick_json(capsys):
-    assert run(["eval", "madgwick", "--param", "beta=0.12", "--variant", "xio", "--trials", "2,24", "--json"]) == 0
+    assert run(["eval", "madgwick", "--param", "beta=0.12", "--variant", "xio", "--trials", "2,16", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["label"] == "madgwick:xio" and doc["params"] == {"beta": 0.12} and doc["n_trials"] == 2
     assert set(doc["mean"]) == {"total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg"}
     assert all(0 < v < 5 for r in doc["trials"].values() for v in r.values())
 
 
+@pytest.mark.dataset
 def test_readme_algorithms_example_runs(capsys):
     from pathlib import Path
 

@@ -47,11 +47,10 @@ def head(trial, n):
 
 
 @pytest.fixture(scope="module")
-def slices(dataset):
-    # A slow rotation and a magnet trial (disturbed field), 2500 samples each (~9 s).
+def slices(small):
+    # A slow rotation and a magnet trial (disturbed field), 2500 and 2400 samples (~9 s).
     return [
-        head(dataset.load(name), 2500)
-        for name in ("02_undisturbed_slow_rotation_B", "32_disturbed_attached_magnet_1cm")
+        head(small.load(name), 2500) for name in ("02_undisturbed_slow_rotation_B", "32_disturbed_attached_magnet_1cm")
     ]
 
 
@@ -100,10 +99,10 @@ def test_lig_depends_only_on_noise_ratios(slices):
 
 
 @pytest.mark.parametrize("name, setting", [("guo", GUO_SETTING), ("lig", LIG_SETTING)])
-def test_real_trial_output_is_unit_and_plausible(trial02, name, setting):
-    q = get(name).estimate(trial02, **setting)
+def test_real_trial_output_is_unit_and_plausible(small02, name, setting):
+    q = get(name).estimate(small02, **setting)
     np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
-    r = trial_rmse(q, trial02.opt_quat, trial02.movement)
+    r = trial_rmse(q, small02.opt_quat, small02.movement)
     assert r.total < 6.0 and r.inclination < 4.0, r  # slow rotation, undisturbed: a few degrees at most
 
 
@@ -133,25 +132,25 @@ def test_measurement_quaternion_is_exact_for_any_dip(q, dip_deg):
     assert qy @ q > 0
 
 
-def test_ahrs_fkf_is_not_a_usable_cross_check(trial02):
+def test_ahrs_fkf_is_not_a_usable_cross_check(small02):
     # What the module docstring says about ahrs 0.4.0's FKF: its output norm shrinks towards ¼.
     import ahrs.filters
 
-    t = head(trial02, 2000)
+    t = head(small02, 2000)
     fkf = ahrs.filters.FKF(gyr=t.gyr, acc=t.acc, mag=t.mag, frequency=t.rate).Q
     assert abs(np.linalg.norm(fkf[-1]) - 0.25) < 0.05
     assert np.allclose(np.linalg.norm(get("guo").estimate(t), axis=1), 1.0)
 
 
-def test_bad_input_is_rejected(trial02):
+def test_bad_input_is_rejected(small02):
     with pytest.raises(SelectionError, match="c_a=1.0 is outside"):
-        get("lig").estimate(trial02, c_a=1.0)
+        get("lig").estimate(small02, c_a=1.0)
     with pytest.raises(ValueError, match="sigma_acc=0: must be finite and > 0"):
-        _core.guo(trial02.gyr, trial02.acc, trial02.mag, trial02.rate, 0.01, 0.0, 0.01)
+        _core.guo(small02.gyr, small02.acc, small02.mag, small02.rate, 0.01, 0.0, 0.01)
     with pytest.raises(ValueError, match=r"settings: has shape \(1, 2\), expected \(N, 3\)"):
         _core.guo_grid([], np.zeros((1, 2)))
     with pytest.raises(ValueError, match=r"gyr: has shape"):
-        _core.lig(trial02.gyr[:, :2].copy(), trial02.acc, trial02.mag, trial02.rate, *LIG_SETTING.values())
+        _core.lig(small02.gyr[:, :2].copy(), small02.acc, small02.mag, small02.rate, *LIG_SETTING.values())
 
 
 def test_present_trials_reproduce_the_papers_ordering(dataset):

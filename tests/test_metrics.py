@@ -86,15 +86,15 @@ def test_atan2_form_is_accurate_near_zero_error():
 
 
 @pytest.mark.parametrize("impl, tol_deg", [("rust", 1e-9), ("numpy", 1e-5)])
-def test_trial_rmse_on_real_trial(impl, tol_deg, trial02):
+def test_trial_rmse_on_real_trial(impl, tol_deg, small02):
     """A constant 3° heading offset on ground truth gives exactly 3° total and heading RMSE.
 
     The acos formula of the reference turns the ~1e-7 norm deviations of BROAD's quaternions into
     ~1e-6° of spurious inclination; the atan2 kernel stays at rounding level.
     """
     off = quat_from_axis_angle([0, 0, 1], np.deg2rad(3.0))
-    est = quat_mul(off, np.nan_to_num(trial02.opt_quat, nan=0.0) + np.isnan(trial02.opt_quat[:, :1]) * [1, 0, 0, 0])
-    r = trial_rmse(est, trial02.opt_quat, trial02.movement, impl=impl)
+    est = quat_mul(off, np.nan_to_num(small02.opt_quat, nan=0.0) + np.isnan(small02.opt_quat[:, :1]) * [1, 0, 0, 0])
+    r = trial_rmse(est, small02.opt_quat, small02.movement, impl=impl)
     assert r[Metric.TOTAL] == pytest.approx(3.0, abs=tol_deg)
     assert r.heading == pytest.approx(3.0, abs=tol_deg) and r.inclination == pytest.approx(0.0, abs=tol_deg)
 

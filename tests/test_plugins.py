@@ -54,16 +54,16 @@ SCALED = """
 """
 
 
-def test_module_function_reference_infers_params_and_passes_them(plugin_dir, trial02):
+def test_module_function_reference_infers_params_and_passes_them(plugin_dir, small02):
     write_module(plugin_dir, "scaled_plugin", SCALED)
     algo = get("scaled_plugin:estimate")
     assert algo.runs_in == "plugin" and [p.name for p in algo.params] == ["blend", "offset"]
     assert algo.param("blend").default == 0.5 and algo.version.startswith("src-")
-    q = algo.estimate(trial02, blend=0.25)
-    np.testing.assert_array_equal(q, triad(trial02, "default", {}))
+    q = algo.estimate(small02, blend=0.25)
+    np.testing.assert_array_equal(q, triad(small02, "default", {}))
     assert sys.modules["scaled_plugin"].estimate.calls == [(0.25, 0.0)]
     with pytest.raises(SelectionError, match="has no parameter 'beta'"):
-        algo.estimate(trial02, beta=1.0)
+        algo.estimate(small02, beta=1.0)
 
 
 def test_version_follows_the_source(plugin_dir):
@@ -72,7 +72,7 @@ def test_version_follows_the_source(plugin_dir):
     assert get("v1_plugin:estimate").version != get("v2_plugin:estimate").version
 
 
-def test_decorator_registers_with_param_spec(plugin_dir, trial02):
+def test_decorator_registers_with_param_spec(plugin_dir, small02):
     write_module(
         plugin_dir,
         "deco_plugin",
@@ -92,10 +92,10 @@ def test_decorator_registers_with_param_spec(plugin_dir, trial02):
     assert get("deco_plugin:estimate").name == "deco_plugin:estimate"  # the reference finds it too
     assert algo.estimator.__module__ == "deco_plugin"  # so execution workers import the user's module
     with pytest.raises(SelectionError, match=r"tau=20.0 is outside \[0.01, 10.0\]"):
-        algo.estimate(trial02, tau=20.0)
+        algo.estimate(small02, tau=20.0)
 
 
-def test_update_class_plugin_runs_sample_by_sample(plugin_dir, trial02):
+def test_update_class_plugin_runs_sample_by_sample(plugin_dir, small02):
     write_module(
         plugin_dir,
         "class_plugin",
@@ -119,7 +119,7 @@ def test_update_class_plugin_runs_sample_by_sample(plugin_dir, trial02):
     )
     algo = get("class_plugin:Integrator")
     assert algo.slow and [p.name for p in algo.params] == ["gain"]
-    short = _head(trial02, 300)
+    short = _head(small02, 300)
     q = algo.estimate(short, gain=0.0)
     np.testing.assert_allclose(q, np.tile([1.0, 0, 0, 0], (300, 1)))
     q1 = algo.estimate(short)
@@ -149,7 +149,7 @@ def _head(trial, n):
         ("return np.tile([1.0, 0, 0, 0], (len(trial.gyr) - 1, 1))", "samples, expected \\d+ like the trial"),
     ],
 )
-def test_bad_output_is_a_clear_error(plugin_dir, trial02, body, message):
+def test_bad_output_is_a_clear_error(plugin_dir, small02, body, message):
     write_module(
         plugin_dir,
         "bad_plugin",
@@ -160,7 +160,7 @@ def test_bad_output_is_a_clear_error(plugin_dir, trial02, body, message):
     """,
     )
     with pytest.raises(DataError, match=message) as e:
-        get("bad_plugin:estimate").estimate(trial02)
+        get("bad_plugin:estimate").estimate(small02)
     assert "algorithm bad_plugin:estimate" in str(e.value) and "\n" not in str(e.value)
 
 
@@ -188,7 +188,7 @@ def test_bad_references_are_one_line_errors(plugin_dir):
             get(ref)
 
 
-def test_entry_points_load_and_broken_ones_are_reported(plugin_dir, monkeypatch, trial02):
+def test_entry_points_load_and_broken_ones_are_reported(plugin_dir, monkeypatch, small02):
     write_module(plugin_dir, "ep_plugin", SCALED)
     eps = [
         importlib.metadata.EntryPoint("ep-triad", "ep_plugin:estimate", "broadbench.algorithms"),
@@ -198,7 +198,7 @@ def test_entry_points_load_and_broken_ones_are_reported(plugin_dir, monkeypatch,
     monkeypatch.setattr(registry, "_entry_points_loaded", False)
     monkeypatch.setattr(registry, "_BROKEN", {})
     assert "ep-triad" in registry.algorithm_names()
-    assert get("ep-triad").estimate(trial02).shape == (trial02.n_samples, 4)
+    assert get("ep-triad").estimate(small02).shape == (small02.n_samples, 4)
     cat = catalog()
     assert "ep-broken" in cat.broken and "ModuleNotFoundError" in cat.broken["ep-broken"]
     assert "ep-broken" in cat.to_json()["broken_plugins"]
@@ -215,18 +215,18 @@ def readme_example() -> tuple[str, str]:
     return code, shell
 
 
-def test_readme_plugin_example_runs(plugin_dir, dataset, capsys):
+def test_readme_plugin_example_runs(plugin_dir, small, capsys):
     code, shell = readme_example()
     write_module(plugin_dir, "mymodule", code)
     commands = [line.split() for line in shell.strip().splitlines() if line.startswith("broadbench ")]
     assert commands, "the README shows the commands it runs"
     for argv in commands:
-        argv = argv[1:] + ["--data", str(dataset.root), "--trials", "02"]
+        argv = argv[1:] + ["--data", str(small.root), "--trials", "02"]
         if argv[0] == "search":
             argv += ["--store", str(plugin_dir / "results.sqlite")]
         assert run(argv) == 0, argv
     # The library path gives the same numbers as calling the function and scoring it by hand.
-    trial = dataset.trials("02")[0]
+    trial = small.trials("02")[0]
     import mymodule
 
     expected = trial_rmse(mymodule.estimate(trial, tau=0.2), trial.opt_quat, trial.movement)

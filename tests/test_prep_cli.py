@@ -83,6 +83,7 @@ def test_sync_align_annotate_build_and_check(raw, capsys):
     assert {"gyr_rms_dps", "gyr_p99_dps", "acc_rms", "acc_p99"} <= set(st["trials"][0])
 
 
+@pytest.mark.dataset
 def test_check_and_stats_on_broad(capsys):
     c = json_out(capsys, ["data", "check", "2,7", "--json"])
     assert [t["verdict"] for t in c["trials"]] == ["ok", "ok"] and c["n_trials_total"] == 39

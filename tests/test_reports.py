@@ -52,10 +52,10 @@ def bars(ax):
 # --- every plot function takes an Axes and returns it -----------------------------------------------------
 
 
-def test_plot_functions_return_the_axes_they_were_given(results, palette, trial02):
+def test_plot_functions_return_the_axes_they_were_given(results, palette, small02):
     one, two, _ = results
-    angles = error_angles(trial02.opt_quat[::-1].copy(), trial02.opt_quat)
-    chars = [trial_stats(trial02)]
+    angles = error_angles(small02.opt_quat[::-1].copy(), small02.opt_quat)
+    chars = [trial_stats(small02)]
     calls = [
         lambda ax: F.plot_parameter_curve(ax, one, palette[one.label]),
         lambda ax: F.plot_parameter_map(ax, two),
@@ -66,10 +66,10 @@ def test_plot_functions_return_the_axes_they_were_given(results, palette, trial0
         lambda ax: F.plot_motion_characteristics(ax, chars),
         lambda ax: F.plot_error_timeseries(
             ax,
-            np.arange(len(angles)) / trial02.rate,
+            np.arange(len(angles)) / small02.rate,
             np.rad2deg(angles[:, 0]),
-            trial02.movement,
-            trial02.rate,
+            small02.movement,
+            small02.rate,
             Metric.TOTAL,
             "#000000",
         ),
@@ -234,23 +234,23 @@ def test_figure_4_places_every_trial_in_its_class(dataset):
     assert slow_max == pytest.approx(124, abs=0.5)  # Section 3.1: slow trials reach 124 °/s (trial 03)
 
 
-def test_dataset_figure_says_how_many_of_39_trials(dataset):
-    fig = F.figure_dataset([trial_stats(t) for t in dataset.trials("02,07,25")], dataset.n_total)
+def test_dataset_figure_says_how_many_of_39_trials(small):
+    fig = F.figure_dataset([trial_stats(t) for t in small.trials("02,16,32")], small.n_total)
     assert "3 of 39 trials" in fig.get_suptitle()
 
 
 # --- per-trial error plot ---------------------------------------------------------------------------------
 
 
-def test_trial_error_figure_shades_the_motion_phases_and_reports_the_kernel_rmse(trial02):
+def test_trial_error_figure_shades_the_motion_phases_and_reports_the_kernel_rmse(small02):
     from broadbench.algorithms import get
     from broadbench.quality import runs
 
-    q = get("triad").estimate(trial02)
-    angles = error_angles(q, trial02.opt_quat)
-    fig = F.figure_trial_errors(trial02, angles, "triad", {}, "#E69F00")
-    rmse = trial_rmse(q, trial02.opt_quat, trial02.movement)  # the Rust kernel; the figure computes in NumPy
-    spans = runs(trial02.movement)
+    q = get("triad").estimate(small02)
+    angles = error_angles(q, small02.opt_quat)
+    fig = F.figure_trial_errors(small02, angles, "triad", {}, "#E69F00")
+    rmse = trial_rmse(q, small02.opt_quat, small02.movement)  # the Rust kernel; the figure computes in NumPy
+    spans = runs(small02.movement)
     for ax, metric in zip(fig.axes, METRICS):
         shaded = [p for p in ax.patches if p.get_facecolor()[:3] == pytest.approx(_rgb("#E8E8E8"))]
         assert len(shaded) == len(spans)
@@ -438,11 +438,11 @@ def test_parameter_map_of_scattered_settings_colours_each_point():
     np.testing.assert_allclose(points.get_array(), grid.rmse_deg.mean(axis=1)[:, 0], rtol=1e-12)
 
 
-def test_trial_errors_of_a_six_d_estimate_grey_out_heading_and_total(trial02):
+def test_trial_errors_of_a_six_d_estimate_grey_out_heading_and_total(small02):
     from broadbench.algorithms import get
 
-    q = get("triad").estimate(trial02)
-    fig = F.figure_trial_errors(trial02, error_angles(q, trial02.opt_quat), "x@6D", {}, "#0072B2", six_d=True)
+    q = get("triad").estimate(small02)
+    fig = F.figure_trial_errors(small02, error_angles(q, small02.opt_quat), "x@6D", {}, "#0072B2", six_d=True)
     colours = [ax.get_lines()[0].get_color() for ax in fig.axes]
     assert colours == [F.NEUTRAL, F.NEUTRAL, "#0072B2"]
     assert all(any("6D" in t.get_text() for t in ax.texts) for ax in fig.axes[:2])

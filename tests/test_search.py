@@ -24,12 +24,12 @@ from broadbench.search.grid import linear_range, parse_grid_item, resolve_grid
 from broadbench.search.summary import bootstrap_tagp
 
 # Short trials keep the real-data tests quick: 02, 05 (rotation), 24 (tapping), 32 (attached magnet).
-FEW = "2,5,24,32"
+FEW = "2,16,32"  # the three trials of tests/data/broad
 
 
 @pytest.fixture(scope="module")
-def few(dataset):
-    return dataset.trials(FEW)
+def few(small):
+    return small.trials(FEW)
 
 
 # -- grid syntax ------------------------------------------------------------------------------------
@@ -318,22 +318,23 @@ def test_wilcoxon_p_matches_exact_enumeration(diffs):
     assert out["a_wins"] == int((d < 0).sum()) and out["b_wins"] == int((d > 0).sum())
 
 
-def test_compare_identical_algorithms_ties_everywhere(dataset, few):
+def test_compare_identical_algorithms_ties_everywhere(small, few):
     a = side(few, "lowpass_triad", params={"tau": 0.0})
     b = side(few, "triad")  # tau = 0 is plain TRIAD
-    c = compare(a, b, dataset.groups)
+    c = compare(a, b, small.groups)
     assert c.overall["ties"] == len(few) and c.overall["wilcoxon_p"] is None
-    assert c.groups["translation"]["n_trials"] == 0
+    assert c.groups["tapping"]["n_trials"] == 0
 
 
-def test_compare_at_tagp_settings(dataset, few):
+def test_compare_at_tagp_settings(small, few):
     a = side(few, "offset", grid_items=["beta=0.1:0.2:0.01"])
     b = side(few, "offset", params={"beta": 0.3})
     assert a.how == "tagp" and a.params == {"beta": 0.14}
-    c = compare(a, b, dataset.groups).to_json()
+    c = compare(a, b, small.groups).to_json()
     assert c["overall"]["a_wins"] == len(few)
     assert c["overall"]["mean_diff_deg"] == pytest.approx(10 * (0.003 - 0.163), abs=1e-6)
-    assert c["overall"]["wilcoxon_p"] == pytest.approx(0.125)  # 4 trials all one way: 2 / 2**4
+    # n trials all one way: the exact two-sided p-value is 2 / 2**n.
+    assert c["overall"]["wilcoxon_p"] == pytest.approx(2 / 2 ** len(few))
 
 
 # -- CLI --------------------------------------------------------------------------------------------------------
@@ -347,7 +348,7 @@ def test_cli_search_json_contract(tmp_path, capsys):
             "--grid",
             "beta=0.1:0.2:0.05",
             "--trials",
-            "2,24",
+            "2,32",
             "--store",
             str(tmp_path / "r.sqlite"),
             "--bootstrap",
@@ -423,15 +424,15 @@ def test_cli_bad_input_is_one_line(tmp_path, capsys, argv, words):
     assert rc == 2 and words in err and err.strip().count("\n") == 0
 
 
-def test_library_errors_speak_in_arguments_not_flags(trial02):
+def test_library_errors_speak_in_arguments_not_flags(small02):
     # A Python caller never typed a flag: the message names the argument, and the CLI adds its option.
     from broadbench.execution import run_grid
 
     cases = [
-        (lambda: run_grid([trial02], "offset", {"beta": [0.1]}, jobs=0), "jobs"),
+        (lambda: run_grid([small02], "offset", {"beta": [0.1]}, jobs=0), "jobs"),
         (lambda: parse_grid_item("beta"), "grid_items"),
-        (lambda: search([trial02], "offset", optimize=True, refine=True), "refine"),
-        (lambda: search([trial02], "offset", optimize=True, budget=0), "budget"),
+        (lambda: search([small02], "offset", optimize=True, refine=True), "refine"),
+        (lambda: search([small02], "offset", optimize=True, budget=0), "budget"),
     ]
     for call, argument in cases:
         with pytest.raises(SelectionError) as e:
@@ -439,7 +440,7 @@ def test_library_errors_speak_in_arguments_not_flags(trial02):
         assert e.value.argument == argument and "--" not in str(e.value)
 
 
-def test_progress_reaches_the_callback_the_caller_supplies(trial02):
+def test_progress_reaches_the_callback_the_caller_supplies(small02):
     from contextlib import contextmanager
 
     from broadbench.execution import run_grid
@@ -451,7 +452,7 @@ def test_progress_reaches_the_callback_the_caller_supplies(trial02):
         calls.append(("open", total, label))
         yield lambda n: calls.append(("advance", n))
 
-    run_grid([trial02], "offset", {"beta": [0.1, 0.2, 0.3]}, progress=progress)
+    run_grid([small02], "offset", {"beta": [0.1, 0.2, 0.3]}, progress=progress)
     assert calls[0] == ("open", 3, "offset:default")
     assert sum(c[1] for c in calls[1:]) == 3 and all(c[0] == "advance" for c in calls[1:])
 
@@ -468,16 +469,16 @@ def test_leaderboard_uses_the_paper_grid_or_optimises(few):
 def test_cli_leaderboard_and_compare(tmp_path, capsys):
     store = str(tmp_path / "r.sqlite")
     assert (
-        run(["leaderboard", "offset", "triad", "--trials", "2,24", "--store", store, "--bootstrap", "10", "--json"])
+        run(["leaderboard", "offset", "triad", "--trials", "2,32", "--store", store, "--bootstrap", "10", "--json"])
         == 0
     )
     board = json.loads(capsys.readouterr().out)
     assert [e["algorithm"] for e in board["entries"]] == ["offset", "triad"]  # offset's TAGP is ~0.03°
     assert board["entries"][0]["rank"] == 1 and board["n_trials"] == 2
-    assert run(["compare", "offset", "triad", "--trials", "2,24", "--store", store, "--json"]) == 0
+    assert run(["compare", "offset", "triad", "--trials", "2,32", "--store", store, "--json"]) == 0
     c = json.loads(capsys.readouterr().out)
     assert c["a"]["setting"] == "tagp" and c["overall"]["a_wins"] == 2
-    assert run(["leaderboard", "offset", "triad", "--trials", "2,24", "--store", store, "--bootstrap", "10"]) == 0
+    assert run(["leaderboard", "offset", "triad", "--trials", "2,32", "--store", store, "--bootstrap", "10"]) == 0
     out = capsys.readouterr().out
     assert "Leaderboard" in out and "Groups" in out and "2 of 39 trials" in out
 
@@ -536,7 +537,7 @@ def test_cli_shows_failed_cells_with_reasons(tmp_path, capsys):
             "--grid",
             "tau=0",
             "--trials",
-            "2,24",
+            "2,32",
             "--store",
             str(tmp_path / "r.sqlite"),
             "--bootstrap",

@@ -30,8 +30,8 @@ TESTS = Path(__file__).parent
 
 
 @pytest.fixture(scope="module")
-def two(dataset):
-    return dataset.trials("2,24")
+def two(small):
+    return small.trials("2,32")
 
 
 def _env(**extra) -> dict:
@@ -64,9 +64,9 @@ def test_canonical_params_are_order_free_and_exact():
     assert canonical_params({"a": 0.1 + 0.2}) != canonical_params({"a": 0.3})  # no silent rounding in keys
 
 
-def test_second_run_computes_nothing_and_loads_identical_numbers(tmp_path, two, dataset):
+def test_second_run_computes_nothing_and_loads_identical_numbers(tmp_path, two, small):
     store = ResultsStore(tmp_path / "r.sqlite")
-    first = run_grid(two, "offset", {"beta": [0.1, 0.2, 0.3]}, store=store, groups=dataset.groups)
+    first = run_grid(two, "offset", {"beta": [0.1, 0.2, 0.3]}, store=store, groups=small.groups)
     assert (first.computed, first.reused) == (6, 0)
     again = run_grid(two, "offset", {"beta": [0.1, 0.2, 0.3, 0.4]}, store=store)
     assert (again.computed, again.reused) == (2, 6)  # only the new setting
@@ -74,7 +74,7 @@ def test_second_run_computes_nothing_and_loads_identical_numbers(tmp_path, two, 
     loaded = ResultsStore(tmp_path / "r.sqlite").load("offset")
     assert loaded.settings == [{"beta": b} for b in (0.1, 0.2, 0.3, 0.4)]
     np.testing.assert_array_equal(loaded.rmse_deg, again.grid.rmse_deg)
-    assert loaded.trial_groups["24_disturbed_tapping_A"] == ("all_trials", "disturbed", "tapping")
+    assert loaded.trial_groups["32_disturbed_attached_magnet_1cm"] == ("all_trials", "disturbed", "attached_magnet")
 
 
 def test_changed_trial_file_or_version_never_reuses_rows(tmp_path, two):
@@ -108,7 +108,7 @@ def test_a_run_returns_what_the_store_reads_back(tmp_path, dataset):
     # run_grid assembles its result from the chunks as they land (no second lookup): it must equal
     # the store's own reading of the same cells, failed cells and reasons included. kernelled
     # fails on trial 3 (retried per trial) and gives NaN for beta > 0.9; 0.1 comes twice.
-    trials = dataset.trials("2,3")
+    trials = dataset.trials("2,3")  # kernelled's kernel fails on trial 3
     store = ResultsStore(tmp_path / "s.sqlite")
     settings = [{"beta": 0.1}, {"beta": 0.95}, {"beta": 0.2}, {"beta": 0.1}]
     ran = run_grid(trials, "kernelled", settings, store=store).grid
@@ -144,15 +144,15 @@ def test_put_block_writes_the_rows_put_writes(tmp_path):
     ]
 
 
-def test_store_summary_equals_the_search(tmp_path, two, dataset):
+def test_store_summary_equals_the_search(tmp_path, two, small):
     store = ResultsStore(tmp_path / "r.sqlite")
     live = search(
         two,
         "lowpass_triad",
         grid_items=["tau=0,0.2,0.4"],
         store=store,
-        groups=dataset.groups,
-        n_trials_total=dataset.n_total,
+        groups=small.groups,
+        n_trials_total=small.n_total,
         n_bootstrap=50,
     ).to_json()
     stored = summary_from_store(ResultsStore(tmp_path / "r.sqlite"), "lowpass_triad", n_bootstrap=50).to_json()
@@ -169,7 +169,7 @@ def test_not_a_store_is_a_one_line_error(tmp_path):
 
 def test_sigkill_loses_nothing_stored_and_the_same_command_resumes(tmp_path):
     db = tmp_path / "r.sqlite"
-    common = ["search", "slow_triad", "--grid", "tau=0:0.9:0.1", "--trials", "2,24", "--json", "--bootstrap", "10"]
+    common = ["search", "slow_triad", "--grid", "tau=0:0.9:0.1", "--trials", "2,32", "--json", "--bootstrap", "10"]
     argv = common + ["--store", str(db)]
     proc = subprocess.Popen(
         _cli(*argv), env=_env(SLOW_TRIAD_SLEEP="0.25"), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
@@ -204,7 +204,7 @@ def test_sigkill_loses_nothing_stored_and_the_same_command_resumes(tmp_path):
 
 def test_sigint_stops_cleanly_and_keeps_results(tmp_path):
     db = tmp_path / "r.sqlite"
-    argv = ["search", "slow_triad", "--grid", "tau=0:0.9:0.1", "--trials", "2,24", "--store", str(db), "--json"]
+    argv = ["search", "slow_triad", "--grid", "tau=0:0.9:0.1", "--trials", "2,32", "--store", str(db), "--json"]
     proc = subprocess.Popen(
         _cli(*argv), env=_env(SLOW_TRIAD_SLEEP="0.25"), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
     )
@@ -257,7 +257,7 @@ def test_two_concurrent_searches_share_a_store(tmp_path):
                 "--grid",
                 grid,
                 "--trials",
-                "2,24",
+                "2,32",
                 "--store",
                 str(db),
                 "--json",
@@ -303,7 +303,7 @@ def test_results_cli_list_show_export(tmp_path, capsys):
                 "--grid",
                 "beta=0.1,0.2",
                 "--trials",
-                "2,24",
+                "2,32",
                 "--store",
                 db,
                 "--json",
