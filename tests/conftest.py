@@ -66,6 +66,13 @@ def trial02(dataset):
 
 
 @pytest.fixture(scope="session")
+def env_data() -> Dataset:
+    """The data the CLI finds by itself: the full dataset when $BROADBENCH_DATA is set, else the small cut.
+    For tests that compare a CLI run with a library call on the same trials."""
+    return Dataset.open()
+
+
+@pytest.fixture(scope="session")
 def small() -> Dataset:
     """The cut of three BROAD trials in tests/data/broad (always present)."""
     return Dataset.open(SMALL_DIR)
@@ -75,6 +82,22 @@ def small() -> Dataset:
 def small02(small):
     """4000 samples (14 s) of trial 02, slow rotation, from 1000 samples before its movement phase."""
     return small.load("02_undisturbed_slow_rotation_B")
+
+
+def cut(trial, start: int, n: int):
+    """Samples ``start`` … ``start + n - 1`` of a trial, as a trial."""
+    from dataclasses import replace
+
+    s = slice(start, start + n)
+    return replace(
+        trial,
+        gyr=trial.gyr[s],
+        acc=trial.acc[s],
+        mag=trial.mag[s],
+        opt_quat=trial.opt_quat[s],
+        opt_pos=trial.opt_pos[s],
+        movement=trial.movement[s],
+    )
 
 
 def write_broad_hdf5(path: Path, fields: dict, rate: float = 2000 / 7, info: str = "synthetic") -> Path:

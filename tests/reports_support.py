@@ -110,7 +110,7 @@ def synthetic_results():
     return [AlgorithmResult(summary_of(g), g) for g in (one, two, none)]
 
 
-STORE_TRIALS = "02,07,25"  # slow, fast, disturbed: every Figure 4 class, three groups of Figure 9
+STORE_TRIALS = "02,16,32"  # slow, fast, disturbed: every Figure 4 class, three groups of Figure 9 (in tests/data/broad)
 
 
 STORE_SEARCHES = (

@@ -119,13 +119,13 @@ def chromium():
 
 
 @pytest.fixture(scope="module")
-def report_dir(tmp_path_factory, dataset, data_dir):
+def report_dir(tmp_path_factory, env_data):
     from broadbench.reports import build_report
     from reports_support import fill_store
 
     tmp = tmp_path_factory.mktemp("browser")
-    store = fill_store(tmp / "results.sqlite", dataset)
-    build_report(store, None, tmp / "report", data=data_dir, formats=("svg",))
+    store = fill_store(tmp / "results.sqlite", env_data)
+    build_report(store, None, tmp / "report", data=env_data.root, formats=("svg",))
     return tmp / "report"
 
 

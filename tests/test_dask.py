@@ -35,8 +35,8 @@ GRIDS = {
 
 
 @pytest.mark.parametrize("algorithm", list(GRIDS))
-def test_dask_run_matches_the_local_run(cluster, dataset, tmp_path, algorithm):
-    trials = dataset.trials("2,3,24")
+def test_dask_run_matches_the_local_run(cluster, small, tmp_path, algorithm):
+    trials = small.trials()  # flaky fails on trial 02: failed cells must match too
     grid = GRIDS[algorithm]
     local = run_grid(trials, algorithm, grid).grid
     store = ResultsStore(tmp_path / "r.sqlite")
@@ -49,7 +49,7 @@ def test_dask_run_matches_the_local_run(cluster, dataset, tmp_path, algorithm):
 
 
 def test_cli_scheduler_option(cluster, tmp_path, capsys):
-    argv = ["search", "lowpass_triad", "--grid", "tau=0,0.3", "--trials", "2,24", "--json", "--bootstrap", "10"]
+    argv = ["search", "lowpass_triad", "--grid", "tau=0,0.3", "--trials", "2,32", "--json", "--bootstrap", "10"]
     assert run(argv + ["--store", str(tmp_path / "a.sqlite"), "--scheduler", cluster.scheduler_address]) == 0
     remote = json.loads(capsys.readouterr().out)
     assert run(argv + ["--store", str(tmp_path / "b.sqlite")]) == 0
@@ -57,7 +57,7 @@ def test_cli_scheduler_option(cluster, tmp_path, capsys):
     assert remote["trials"] == local["trials"] and remote["tagp"] == local["tagp"]
 
 
-def test_unreachable_scheduler_is_a_one_line_error(dataset, monkeypatch):
+def test_unreachable_scheduler_is_a_one_line_error(small, monkeypatch):
     monkeypatch.setattr("broadbench.execution.engine.DASK_CONNECT_TIMEOUT_S", 1.0)
     with pytest.raises(SelectionError, match="cannot reach the Dask scheduler"):
-        run_grid(dataset.trials("2"), "lowpass_triad", {"tau": [0.1]}, scheduler="tcp://127.0.0.1:9")
+        run_grid(small.trials("2"), "lowpass_triad", {"tau": [0.1]}, scheduler="tcp://127.0.0.1:9")

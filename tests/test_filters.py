@@ -31,6 +31,7 @@ from broadbench.errors import DataError, SelectionError
 from broadbench.evaluation import evaluate_grid
 from broadbench.frames import quat_mul
 from broadbench.metrics import error_angles_numpy, trial_rmse
+from conftest import cut
 from xio_reference import madgwick_xio, mahony_xio
 
 ENU_TO_NWU = np.array([np.sqrt(0.5), 0.0, 0.0, -np.sqrt(0.5)])
@@ -39,26 +40,13 @@ F32_METRIC = {"rtol": 1e-7, "atol": 1e-7}
 ISAS = [isa for isa in ("avx512", "avx2", "portable") if isa != "avx512" or _core.cpu_isa() == "avx512"]
 
 
-def head(trial, start, n):
-    s = slice(start, start + n)
-    return replace(
-        trial,
-        gyr=trial.gyr[s],
-        acc=trial.acc[s],
-        mag=trial.mag[s],
-        opt_quat=trial.opt_quat[s],
-        opt_pos=trial.opt_pos[s],
-        movement=trial.movement[s],
-    )
-
-
 @pytest.fixture(scope="module")
 def motion(small):
     # 1400 samples (5 s) of fast translation from just before its motion phase, and the same with
     # exactly-zero magnetometer (6D update) and accelerometer (no correction) samples mixed in.
     t = small.load("16_undisturbed_fast_translation_B")
     start = int(np.argmax(t.movement)) - 200
-    plain = head(t, start, 1400)
+    plain = cut(t, start, 1400)
     mag, acc = plain.mag.copy(), plain.acc.copy()
     mag[300:700] = 0.0
     acc[800:820] = 0.0
@@ -169,7 +157,7 @@ def test_grid_of_one_setting_equals_row_of_larger_grid(short_trials):
 
 
 def test_grid_of_100000_settings(small02):
-    t = head(small02, int(np.argmax(small02.movement)) - 10, 40)
+    t = cut(small02, int(np.argmax(small02.movement)) - 10, 40)
     assert t.movement.any() and not t.movement.all()
     gains = np.linspace(0.0, 3.0, 100_000)
     g = mahony_grid([t], "xio", [{"Kp": k, "Ki": 0.001} for k in gains])
@@ -180,11 +168,11 @@ def test_grid_of_100000_settings(small02):
 
 
 def test_one_sample_trial(small02):
-    t = head(small02, 2000, 1)
+    t = cut(small02, 2000, 1)
     for name, params in (("madgwick", {"beta": 0.1}), ("mahony", {"Kp": 0.5})):
         q = get(name).estimate(t, **params)
         assert q.shape == (1, 4) and abs(np.linalg.norm(q[0]) - 1) < 1e-6
-    g = madgwick_grid([t, head(small02, 0, 1)], "xio", [{"beta": 0.1}])
+    g = madgwick_grid([t, cut(small02, 0, 1)], "xio", [{"beta": 0.1}])
     # The first sample counts (movement, valid reference) only in the motion phase.
     assert g.shape == (1, 2, 3) and np.isfinite(g[0, 0]).all() == bool(t.movement[0])
 

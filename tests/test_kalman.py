@@ -7,8 +7,6 @@ accumulation without hiding a wrong formula (which shows up at 1e-3 and more).""
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -21,6 +19,7 @@ from broadbench.errors import SelectionError
 from broadbench.evaluation import evaluate_grid
 from broadbench.frames import quat_conj, quat_rotate
 from broadbench.metrics import error_angles_numpy, trial_rmse
+from conftest import cut
 
 GUO_SETTING = {"sigma_gyr": 0.02, "sigma_acc": 0.05, "sigma_mag": 0.2}
 LIG_SETTING = {
@@ -34,23 +33,12 @@ LIG_SETTING = {
 }
 
 
-def head(trial, n):
-    return replace(
-        trial,
-        gyr=trial.gyr[:n],
-        acc=trial.acc[:n],
-        mag=trial.mag[:n],
-        opt_quat=trial.opt_quat[:n],
-        opt_pos=trial.opt_pos[:n],
-        movement=trial.movement[:n],
-    )
-
-
 @pytest.fixture(scope="module")
 def slices(small):
     # A slow rotation and a magnet trial (disturbed field), 2500 and 2400 samples (~9 s).
     return [
-        head(small.load(name), 2500) for name in ("02_undisturbed_slow_rotation_B", "32_disturbed_attached_magnet_1cm")
+        cut(small.load(name), 0, 2500)
+        for name in ("02_undisturbed_slow_rotation_B", "32_disturbed_attached_magnet_1cm")
     ]
 
 
@@ -136,7 +124,7 @@ def test_ahrs_fkf_is_not_a_usable_cross_check(small02):
     # What the module docstring says about ahrs 0.4.0's FKF: its output norm shrinks towards ¼.
     import ahrs.filters
 
-    t = head(small02, 2000)
+    t = cut(small02, 0, 2000)
     fkf = ahrs.filters.FKF(gyr=t.gyr, acc=t.acc, mag=t.mag, frequency=t.rate).Q
     assert abs(np.linalg.norm(fkf[-1]) - 0.25) < 0.05
     assert np.allclose(np.linalg.norm(get("guo").estimate(t), axis=1), 1.0)

@@ -19,6 +19,7 @@ from broadbench.cli.main import run
 from broadbench.errors import DataError, SelectionError
 from broadbench.evaluation import evaluate_algorithm, evaluate_grid
 from broadbench.metrics import trial_rmse
+from conftest import cut
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 
@@ -119,25 +120,11 @@ def test_update_class_plugin_runs_sample_by_sample(plugin_dir, small02):
     )
     algo = get("class_plugin:Integrator")
     assert algo.slow and [p.name for p in algo.params] == ["gain"]
-    short = _head(small02, 300)
+    short = cut(small02, 0, 300)
     q = algo.estimate(short, gain=0.0)
     np.testing.assert_allclose(q, np.tile([1.0, 0, 0, 0], (300, 1)))
     q1 = algo.estimate(short)
     assert np.abs(q1 - q).max() > 1e-4  # the gyroscope reached the filter
-
-
-def _head(trial, n):
-    from dataclasses import replace
-
-    return replace(
-        trial,
-        gyr=trial.gyr[:n],
-        acc=trial.acc[:n],
-        mag=trial.mag[:n],
-        opt_quat=trial.opt_quat[:n],
-        opt_pos=trial.opt_pos[:n],
-        movement=trial.movement[:n],
-    )
 
 
 @pytest.mark.parametrize(

@@ -70,5 +70,5 @@ def test_alignment_round_trips_through_json(dataset):
 
 def test_align_rejects_unsynchronized_lengths():
     n = 1000
-    with pytest.raises(DataError, match=r"omc_quat: has shape \(10, 4\), expected \(1000, 4\)"):
+    with pytest.raises(DataError, match=r"omc_quat: has 10 samples, expected 1000 like gyr"):
         align(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((10, 4)), np.zeros((n, 3)), 100.0)

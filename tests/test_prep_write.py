@@ -28,10 +28,10 @@ def record_of(trial, n: int = 3000) -> TrialRecord:
     )
 
 
-def test_written_dataset_loads_like_broad(dataset, tmp_path):
-    trials = dataset.trials("02,07")
+def test_written_dataset_loads_like_broad(small, tmp_path):
+    trials = small.trials("02,16")  # slow and fast
     records = [record_of(t) for t in trials]
-    groups = [{"name": g.name, "level": g.level, "category": g.category} for g in dataset.groups]
+    groups = [{"name": g.name, "level": g.level, "category": g.category} for g in small.groups]
     files = write_dataset(tmp_path, records, groups=groups)
 
     assert sorted(files) == ["hdf5", "mat"]
@@ -70,8 +70,8 @@ def test_files_have_broads_fields_and_types(dataset, tmp_path):
         assert ours_mat[name].shape[1:] == broad_mat[name].shape[1:]
 
 
-def test_invalid_record_is_refused_before_anything_is_written(dataset, tmp_path):
-    trial = dataset.trials("02")[0]
+def test_invalid_record_is_refused_before_anything_is_written(small02, tmp_path):
+    trial = small02
     r = record_of(trial)
     bad = TrialRecord(r.name, r.rate, r.gyr, r.acc, r.mag, r.opt_quat * 2.0, r.opt_pos, r.movement)
     with pytest.raises(DataError, match="not a unit quaternion"):

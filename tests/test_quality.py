@@ -16,11 +16,11 @@ from broadbench.quality import Limits, Verdict, check_arrays, check_trial, trial
 
 
 @pytest.fixture(scope="module")
-def clean(dataset):
-    """60 s of trial 02 from the start of its motion phase: no clipping, repeats or spikes there."""
-    t = dataset.trials("02")[0]
-    start = int(np.argmax(t.movement))
-    s = slice(start - int(5 * t.rate), start + int(55 * t.rate))
+def clean(small02):
+    """The 14 s of trial 02 in tests/data/broad, 3.5 s of rest and then slow rotation: no clipping,
+    repeats or spikes there."""
+    t = small02
+    s = slice(0, t.n_samples)
     arrays = {k: getattr(t, k)[s].copy() for k in ("gyr", "acc", "mag", "opt_quat", "movement")}
     return t.rate, arrays
 

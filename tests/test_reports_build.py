@@ -22,13 +22,15 @@ MAGIC = {"pdf": b"%PDF", "png": b"\x89PNG", "svg": b"<?xml"}
 
 
 @pytest.fixture(scope="module")
-def store(tmp_path_factory, dataset):
-    return fill_store(tmp_path_factory.mktemp("store") / "results.sqlite", dataset)
+def store(tmp_path_factory, env_data):
+    return fill_store(tmp_path_factory.mktemp("store") / "results.sqlite", env_data)
 
 
 @pytest.fixture(scope="module")
-def report(store, tmp_path_factory, data_dir):
-    return build_report(store, None, tmp_path_factory.mktemp("report"), data=data_dir, command="broadbench report -o x")
+def report(store, tmp_path_factory, env_data):
+    return build_report(
+        store, None, tmp_path_factory.mktemp("report"), data=env_data.root, command="broadbench report -o x"
+    )
 
 
 def test_every_figure_and_table_is_written_in_every_format(report):
@@ -87,7 +89,7 @@ class _Collect(HTMLParser):
                 self.imgs.append(v)
 
 
-def test_report_html_is_self_contained_with_provenance(report, dataset):
+def test_report_html_is_self_contained_with_provenance(report, env_data):
     text = report.html.read_text(encoding="utf-8")
     parser = _Collect()
     parser.feed(text)
@@ -102,7 +104,7 @@ def test_report_html_is_self_contained_with_provenance(report, dataset):
     from broadbench import __version__
 
     assert __version__ in text
-    for trial in dataset.trials(STORE_TRIALS):
+    for trial in env_data.trials(STORE_TRIALS):
         assert trial.file_hash in text  # hashes of exactly the files the numbers came from
 
 
@@ -130,7 +132,7 @@ def test_cli_report_json(store, tmp_path, capsys):
         (["report", "--store", "{store}", "-o", "{tmp}/r", "--formats", "gif"], "unknown figure format 'gif'"),
         (["plot", "trial", "02", "triad", "-o", "{tmp}/x.gif"], "unknown figure format '.gif'"),
         (["plot", "trial", "02", "triad", "-p", "beta=0.1"], "has no parameter 'beta'"),
-        (["plot", "trial", "24-25", "triad"], "selects 2 trials"),
+        (["plot", "trial", "02,16", "triad"], "selects 2 trials"),
     ],
 )
 def test_cli_bad_input_is_one_line_exit_2(argv, message, store, tmp_path, capsys):
@@ -140,16 +142,16 @@ def test_cli_bad_input_is_one_line_exit_2(argv, message, store, tmp_path, capsys
     assert message in err and err.startswith("error:") and "\n" not in err
 
 
-def test_cli_plot_trial_writes_the_figure_and_the_kernels_rmse(tmp_path, capsys, dataset):
+def test_cli_plot_trial_writes_the_figure_and_the_kernels_rmse(tmp_path, capsys, env_data):
     path = tmp_path / "t.svg"
     assert run(["plot", "trial", "02", "triad", "-o", str(path), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    expected = evaluate_algorithm(dataset.trials("02"), "triad").mean.as_dict()
+    expected = evaluate_algorithm(env_data.trials("02"), "triad").mean.as_dict()
     assert doc["rmse"] == expected and doc["trial"] == "02_undisturbed_slow_rotation_B"
     assert path.read_bytes().startswith(b"<?xml")
 
 
-def test_a_six_d_algorithm_is_tuned_on_inclination(tmp_path, dataset):
+def test_a_six_d_algorithm_is_tuned_on_inclination(tmp_path, small):
     """Stored cells of vqf's 6D variant whose total error (arbitrary start heading) favours another
     setting than the inclination: the report takes the inclination optimum and hides total/heading."""
     from broadbench.algorithms import get
@@ -157,8 +159,8 @@ def test_a_six_d_algorithm_is_tuned_on_inclination(tmp_path, dataset):
     from broadbench.store import Cell, ResultsStore
 
     store = ResultsStore(tmp_path / "six.sqlite")
-    trials = dataset.trials(STORE_TRIALS)
-    store.record_dataset(trials, dataset.groups, dataset.n_total)
+    trials = small.trials(STORE_TRIALS)
+    store.record_dataset(trials, small.groups, small.n_total)
     version = get("vqf").version
     cells = []
     for tau, incl, total in ((1.0, 3.0, 50.0), (2.0, 2.0, 70.0), (4.0, 2.5, 40.0)):
@@ -219,7 +221,7 @@ def test_report_ci_follows_seed_and_resamples_like_search(store):
     assert list(default.ci95) == summary_from_store(store, "madgwick").to_json()["ci95_total_rmse_deg"]
 
 
-def test_plot_trial_of_the_issue_matches_the_published_rmse(tmp_path, capsys, data_dir):
+def test_plot_trial_24_reports_the_published_rmse(tmp_path, capsys, data_dir):
     """`broadbench plot trial 24 madgwick --param beta=0.12`: the RMSE it reports is the published one for
     trial 24 at the paper's TAGP setting (reference file; 1e-6° covers float formatting, the kernels agree
     to 1e-9°)."""
@@ -250,10 +252,10 @@ def test_figure_9_shows_the_four_best_and_compares_the_best_two(tmp_path):
     assert any("Figure 4" in s for s in report.skipped)  # synthetic trials have no files: said, not dropped
 
 
-def test_a_second_report_into_the_same_folder_leaves_no_stale_figure(store, tmp_path, data_dir):
-    first = build_report(store, None, tmp_path, data=data_dir, formats=("svg",))
+def test_a_second_report_into_the_same_folder_leaves_no_stale_figure(store, tmp_path, env_data):
+    first = build_report(store, None, tmp_path, data=env_data.root, formats=("svg",))
     assert (tmp_path / "figures" / "fig08_mahony_xio.svg").is_file()
-    second = build_report(store, ["triad", "strapdown"], tmp_path, data=data_dir, formats=("svg",))
+    second = build_report(store, ["triad", "strapdown"], tmp_path, data=env_data.root, formats=("svg",))
     on_disk = {p.name for p in (tmp_path / "figures").iterdir()}
     assert on_disk == {p.name for paths in second.figures.values() for p in paths}
     assert "fig08_mahony_xio.svg" not in on_disk and first.html == second.html

@@ -1,8 +1,9 @@
 """Array checks at every boundary: readers, algorithm outputs, metric inputs.
 
 One function per property (shape and dtype, length, finiteness, unit norm, sampling rate); each
-raises a one-line :class:`~broadbench.errors.DataError` that names the array (``subject``), the
-file or caller (``where``) and, for rows, the first offending sample.
+raises a one-line :class:`~broadbench.errors.DataError` that names the array (``subject``, e.g.
+"field 'imu_gyr'"; empty when ``where`` already names it, as for a function's argument), the file or
+caller (``where``) and, for rows, the first offending sample.
 """
 
 from __future__ import annotations
@@ -14,6 +15,10 @@ import numpy as np
 from broadbench.errors import DataError
 
 FINITE_IMU_HINT = "IMU channels must be finite; repair or drop those samples"
+
+
+def _has(subject: str) -> str:
+    return f"{subject} has" if subject else "has"
 
 
 def where_of(trial) -> str:
@@ -37,10 +42,10 @@ def rows(
     convert whatever NumPy can."""
     a = np.asarray(a) if kind is not None else np.asarray(a, dtype=np.float64)
     if a.ndim != 2 or a.shape[1] != width:
-        raise DataError(f"{subject} has shape {a.shape}, expected ({n or 'N'}, {width})", where=where, hint=hint)
+        raise DataError(f"{_has(subject)} shape {a.shape}, expected ({n or 'N'}, {width})", where=where, hint=hint)
     if kind is not None and not np.issubdtype(a.dtype, kind):
         expected = "floating point" if kind is np.floating else "numbers"
-        raise DataError(f"{subject} has dtype {a.dtype}, expected {expected}", where=where, hint=hint)
+        raise DataError(f"{_has(subject)} dtype {a.dtype}, expected {expected}", where=where, hint=hint)
     return np.ascontiguousarray(a, dtype=np.float64)
 
 
@@ -48,7 +53,7 @@ def length(a, n: int, subject: str, where: str | None, *, like: str = "", hint: 
     """``a`` has ``n`` samples (``like`` names what set ``n``)."""
     if len(a) != n:
         like = f" like {like}" if like else ""
-        raise DataError(f"{subject} has {len(a)} samples, expected {n}{like}", where=where, hint=hint)
+        raise DataError(f"{_has(subject)} {len(a)} samples, expected {n}{like}", where=where, hint=hint)
 
 
 def same_length(arrays: Mapping[str, np.ndarray], where: str | None, *, what: str = "field") -> int:
@@ -64,7 +69,7 @@ def finite(a: np.ndarray, subject: str, where: str | None, *, hint: str | None =
     """Every row of ``a`` is finite."""
     bad = ~np.isfinite(a).reshape(len(a), -1).all(axis=1)
     if bad.any():
-        raise DataError(f"{subject} has NaN/Inf at sample {int(np.argmax(bad))}", where=where, hint=hint)
+        raise DataError(f"{_has(subject)} NaN/Inf at sample {int(np.argmax(bad))}", where=where, hint=hint)
 
 
 def unit_norm(
@@ -82,11 +87,11 @@ def unit_norm(
         )
 
 
-def rate(value, where: str | None) -> float:
+def rate(value, where: str | None, subject: str = "sampling_rate") -> float:
     """A sampling rate: a positive, finite number of Hz."""
     value = float(np.asarray(value, dtype=float).reshape(-1)[0])
     if not (np.isfinite(value) and value > 0):
-        raise DataError(f"sampling_rate is {value}, expected a positive rate in Hz", where=where)
+        raise DataError(f"{subject} is {value}, expected a positive rate in Hz", where=where)
     return value
 
 

@@ -36,6 +36,7 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
+from broadbench import checks
 from broadbench.errors import DataError
 from broadbench.frames import quat_from_axis_angle, quat_mul, quat_normalize, quat_rotate
 from broadbench.prep.signals import central_rate, dilate, fill_gaps, lowpass, valid_rows
@@ -150,14 +151,10 @@ def _without_heading(q: np.ndarray) -> np.ndarray:
 
 
 def _check(name: str, a, width: int, n: int | None) -> np.ndarray:
-    a = np.asarray(a, float)
-    if a.ndim != 2 or a.shape[1] != width or (n is not None and len(a) != n):
-        want = f"({n if n is not None else 'N'}, {width})"
-        raise DataError(
-            f"has shape {a.shape}, expected {want}",
-            where=name,
-            hint="OMC data must already be resampled to the IMU times (`broadbench prep sync`)",
-        )
+    hint = "OMC data must already be resampled to the IMU times (`broadbench prep sync`)"
+    a = checks.rows(a, width, "", name, n=n, kind=None, hint=hint)
+    if n is not None:
+        checks.length(a, n, "", name, like="gyr", hint=hint)
     return a
 
 
@@ -171,14 +168,9 @@ def align(gyr, acc, mag, omc_quat, omc_pos, rate: float, lever_arm: bool = False
     n = len(gyr)
     acc, mag = _check("acc", acc, 3, n), _check("mag", mag, 3, n)
     omc_quat, omc_pos = _check("omc_quat", omc_quat, 4, n), _check("omc_pos", omc_pos, 3, n)
-    rate = float(rate)
-    if not (np.isfinite(rate) and rate > 0):
-        raise DataError(f"is {rate}, expected a positive sampling rate in Hz", where="rate")
+    rate = checks.rate(rate, None, "rate")
     for name, a in (("gyr", gyr), ("acc", acc), ("mag", mag)):
-        if not valid_rows(a).all():
-            raise DataError(
-                f"has NaN/Inf at sample {int(np.argmin(valid_rows(a)))}", where=name, hint="IMU channels must be finite"
-            )
+        checks.finite(a, "", name, hint=checks.FINITE_IMU_HINT)
     valid = valid_rows(omc_quat) & valid_rows(omc_pos)
     if valid.sum() < 10 * rate:
         raise DataError(

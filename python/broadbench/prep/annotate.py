@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from broadbench import checks
 from broadbench.errors import DataError
 from broadbench.prep.signals import fill_gaps, lowpass, valid_rows
 from broadbench.quality import runs
@@ -69,9 +70,7 @@ def annotate_motion(
     ``intervals`` (a list of ``(start_s, end_s)`` or a file, see the module docstring) replaces the
     automatic labels.
     """
-    gyr = np.asarray(gyr, float)
-    if gyr.ndim != 2 or gyr.shape[1] != 3:
-        raise DataError(f"has shape {gyr.shape}, expected (N, 3)", where="gyr")
+    gyr = checks.rows(gyr, 3, "", "gyr", kind=None)
     n = len(gyr)
     if intervals is not None:
         where = str(intervals) if isinstance(intervals, (str, Path)) else "intervals"
@@ -91,9 +90,8 @@ def annotate_motion(
     speed = np.rad2deg(lowpass(np.linalg.norm(gyr, axis=1), rate, RATE_CUTOFF_HZ))
     moving = speed > threshold_dps
     if omc_pos is not None:
-        pos = np.asarray(omc_pos, float)
-        if pos.shape != (n, 3):
-            raise DataError(f"has shape {pos.shape}, expected ({n}, 3) like gyr", where="omc_pos")
+        pos = checks.rows(omc_pos, 3, "", "omc_pos", n=n, kind=None)
+        checks.length(pos, n, "", "omc_pos", like="gyr")
         ok = valid_rows(pos)
         if ok.any():
             v = np.linalg.norm(np.gradient(lowpass(fill_gaps(pos, ok), rate, RATE_CUTOFF_HZ), axis=0), axis=1) * rate

@@ -23,9 +23,10 @@ from scipy.interpolate import CubicSpline
 from scipy.optimize import least_squares
 from scipy.signal import correlate, correlation_lags
 
+from broadbench import checks
 from broadbench.errors import DataError
 from broadbench.frames import quat_normalize, quat_slerp
-from broadbench.prep.signals import backward_rate, dilate, fill_gaps, lowpass, valid_rows
+from broadbench.prep.signals import backward_rate, dilate, fill_gaps, lowpass
 
 COARSE_STEP_S = 0.01
 """Grid of the coarse offset search (s); it must stay at or below 0.1 s: coarser grids find wrong minima on fast motion."""
@@ -87,20 +88,6 @@ class SyncResult:
         return asdict(self) | {"drift_ppm": self.drift_ppm}
 
 
-def _check(name: str, a: np.ndarray, width: int) -> np.ndarray:
-    a = np.asarray(a, float)
-    if a.ndim != 2 or a.shape[1] != width:
-        raise DataError(f"has shape {a.shape}, expected (N, {width})", where=name)
-    return a
-
-
-def _check_rate(name: str, rate: float) -> float:
-    rate = float(rate)
-    if not (np.isfinite(rate) and rate > 0):
-        raise DataError(f"is {rate}, expected a positive sampling rate in Hz", where=name)
-    return rate
-
-
 def imu_rate_norm(gyr: np.ndarray, imu_rate: float) -> np.ndarray:
     """Low-passed gyroscope rate norm in rad/s."""
     return lowpass(np.linalg.norm(gyr, axis=1), imu_rate)
@@ -157,13 +144,10 @@ def sync(
     tracking gaps) at the nominal ``omc_rate``. ``min_overlap`` is the smallest fraction of the
     shorter recording that must overlap in the coarse search (it rules out matching rest with rest).
     """
-    gyr = _check("gyr", gyr, 3)
-    omc_quat = _check("omc_quat", omc_quat, 4)
-    imu_rate, omc_rate = _check_rate("imu_rate", imu_rate), _check_rate("omc_rate", omc_rate)
-    if not valid_rows(gyr).all():
-        raise DataError(
-            f"has NaN/Inf at sample {int(np.argmin(valid_rows(gyr)))}", where="gyr", hint="IMU channels must be finite"
-        )
+    gyr = checks.rows(gyr, 3, "", "gyr", kind=None)
+    omc_quat = checks.rows(omc_quat, 4, "", "omc_quat", kind=None)
+    imu_rate, omc_rate = checks.rate(imu_rate, None, "imu_rate"), checks.rate(omc_rate, None, "omc_rate")
+    checks.finite(gyr, "", "gyr", hint=checks.FINITE_IMU_HINT)
     a = imu_rate_norm(gyr, imu_rate)
     b, b_ok = omc_rate_norm(quat_normalize(omc_quat), omc_rate)
     coarse = _coarse_offset(a, imu_rate, b, b_ok, omc_rate, min_overlap)
