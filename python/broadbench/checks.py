@@ -67,7 +67,8 @@ def same_length(arrays: Mapping[str, np.ndarray], where: str | None, *, what: st
 
 def finite(a: np.ndarray, subject: str, where: str | None, *, hint: str | None = None) -> None:
     """Every row of ``a`` is finite."""
-    bad = ~np.isfinite(a).reshape(len(a), -1).all(axis=1)
+    ok = np.isfinite(a)
+    bad = ~ok.all(axis=tuple(range(1, ok.ndim))) if ok.ndim > 1 else ~ok
     if bad.any():
         raise DataError(f"{_has(subject)} NaN/Inf at sample {int(np.argmax(bad))}", where=where, hint=hint)
 
