@@ -91,7 +91,7 @@ def test_unknown_unreadable_and_missing_files_are_one_line_errors(tmp_path):
     with pytest.raises(DataError, match=r"unknown trial file type '.txt' — use .hdf5, .mat$"):
         read_arrays(tmp_path / "x.txt", "trial", formats=("hdf5", "mat"))
     (tmp_path / "junk.npz").write_bytes(b"not a zip file")
-    with pytest.raises(DataError, match="junk.npz: not a readable NPZ file"):
+    with pytest.raises(DataError, match=r"junk\.npz: not a readable NPZ file"):
         read_arrays(tmp_path / "junk.npz", "estimates")
-    with pytest.raises(DataError, match="nope.h5: file not found"):
+    with pytest.raises(DataError, match=r"nope\.h5: file not found"):
         read_arrays(tmp_path / "nope.h5", "recording")

@@ -1,5 +1,6 @@
 """Madgwick and Mahony (Rust core) against an independent transcription of x-io's C code, the
-fused lane kernels against the scalar path, the Python API / CLI, and edge cases (one sample, non-contiguous arrays, huge rates, NaN/Inf).
+fused lane kernels against the scalar path, the Python API / CLI, and edge cases (one sample,
+non-contiguous arrays, huge rates, NaN/Inf).
 
 Tolerances and why:
 * Rust ``xio`` vs the float32 Python transcription (tests/xio_reference.py): the same IEEE
@@ -11,8 +12,9 @@ Tolerances and why:
   the scalar one; the reference cast to f32): ``F32_METRIC``, 1e-7 relative (two f32 ulps; seen:
   ≤ 4e-8) + 1e-7°, against the scalar path and against the f64 NumPy metric alike.
 * Fused kernel vs trajectory + the NumPy acos/atan metric: the bound for any atan approximation,
-  1e-6° on RMSE (a thousandth of the 0.001° results are printed to), plus ``F32_METRIC`` for the f32 rounding of the lanes' inputs
-  (the approximation alone, on the same inputs, is tested in crates/core/src/simd.rs).
+  1e-6° on RMSE (a thousandth of the 0.001° results are printed to), plus ``F32_METRIC`` for the
+  f32 rounding of the lanes' inputs (the approximation alone, on the same inputs, is tested in
+  crates/core/src/simd.rs).
 """
 
 from __future__ import annotations
@@ -217,7 +219,7 @@ def test_non_finite_input_is_a_data_error_before_running(motion, field, value):
 
 
 def test_bad_parameters_and_variants_are_selection_errors(small02):
-    with pytest.raises(SelectionError, match="beta=-0.1"):
+    with pytest.raises(SelectionError, match=r"beta=-0.1"):
         get("madgwick").estimate(small02, beta=-0.1)
     with pytest.raises(SelectionError, match="no variant 'f64'"):
         get("madgwick").estimate(small02, "f64")

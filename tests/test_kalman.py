@@ -131,7 +131,7 @@ def test_ahrs_fkf_is_not_a_usable_cross_check(small02):
 
 
 def test_bad_input_is_rejected(small02):
-    with pytest.raises(SelectionError, match="c_a=1.0 is outside"):
+    with pytest.raises(SelectionError, match=r"c_a=1.0 is outside"):
         get("lig").estimate(small02, c_a=1.0)
     with pytest.raises(ValueError, match="sigma_acc=0: must be finite and > 0"):
         _core.guo(small02.gyr, small02.acc, small02.mag, small02.rate, 0.01, 0.0, 0.01)

@@ -91,7 +91,7 @@ def evaluate_cell(algo, variant: str, values: dict[str, float], trial: Trial) ->
         r = trial_rmse(q, trial.opt_quat, trial.movement)
         rmse = np.array([r.total, r.heading, r.inclination])
         status, reason = (OK, "") if np.isfinite(rmse).all() else (FAILED, "RMSE is NaN/Inf (no valid motion sample?)")
-    except Exception as e:  # an algorithm may fail in any way; the run goes on and records why
+    except Exception as e:  # noqa: BLE001 - an algorithm may fail in any way; the run goes on and records why
         rmse, status, reason = np.full(3, np.nan), FAILED, _reason(e)
     return rmse, status, reason, time.perf_counter() - start
 
@@ -105,7 +105,7 @@ def _kernel_block(algo, variant: str, trials: list[Trial], settings: list[dict])
         rmse = np.asarray(algo.grid_kernel(trials, variant, settings), dtype=float)
         if rmse.shape != shape:
             raise ValueError(f"grid_kernel returned shape {rmse.shape}, expected {shape}")
-    except Exception as e:
+    except Exception as e:  # noqa: BLE001 - a (plugin) kernel may fail in any way; retried per trial below
         if len(trials) == 1:
             status[:] = FAILED
             reasons.update({(s, 0): _reason(e) for s in range(len(settings))})
@@ -119,7 +119,7 @@ def _kernel_block(algo, variant: str, trials: list[Trial], settings: list[dict])
     rmse = np.rad2deg(rmse)
     bad = ~np.isfinite(rmse).all(axis=2) & (status == OK)
     status[bad] = FAILED
-    reasons.update({(int(s), int(t)): "grid kernel returned NaN/Inf" for s, t in zip(*np.nonzero(bad))})
+    reasons.update({(int(s), int(t)): "grid kernel returned NaN/Inf" for s, t in zip(*np.nonzero(bad), strict=True)})
     return rmse, status, reasons
 
 

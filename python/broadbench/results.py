@@ -64,9 +64,9 @@ class GridResult:
     settings: list[dict[str, float]]
     trial_names: list[str]
     rmse_deg: np.ndarray
-    status: np.ndarray | None = None
+    status: np.ndarray = None  # type: ignore[assignment]  # None: derived from rmse_deg in __post_init__
     reasons: dict[tuple[int, int], str] = field(default_factory=dict)
-    runtime_s: np.ndarray | None = None
+    runtime_s: np.ndarray = None  # type: ignore[assignment]  # None: zeros, set in __post_init__
     version: str = ""
     trial_groups: dict[str, tuple[str, ...]] = field(default_factory=dict)
     n_trials_total: int = N_TRIALS_TOTAL
@@ -77,7 +77,7 @@ class GridResult:
         if self.status is None:
             ok = np.isfinite(self.rmse_deg).all(axis=2)
             self.status = np.where(ok, OK, FAILED).astype(object)
-            for s, t in zip(*np.nonzero(~ok)):
+            for s, t in zip(*np.nonzero(~ok), strict=True):
                 self.reasons.setdefault((int(s), int(t)), "RMSE is NaN/Inf")
         self.status = np.asarray(self.status, dtype=object)
         if self.runtime_s is None:
@@ -103,7 +103,7 @@ class GridResult:
                 "status": str(self.status[s, t]),
                 "reason": self.reasons.get((s, t), ""),
             }
-            for s, t in zip(*(a.tolist() for a in np.nonzero(~self.ok)))
+            for s, t in zip(*(a.tolist() for a in np.nonzero(~self.ok)), strict=True)
         ]
 
 
@@ -112,4 +112,4 @@ def expand_grid(grid: dict[str, list[float]] | list[dict[str, float]]) -> list[d
     if isinstance(grid, list):
         return [dict(s) for s in grid]
     names = list(grid)
-    return [dict(zip(names, map(float, combo))) for combo in itertools.product(*(grid[n] for n in names))]
+    return [dict(zip(names, map(float, combo), strict=True)) for combo in itertools.product(*(grid[n] for n in names))]

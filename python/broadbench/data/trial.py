@@ -14,7 +14,7 @@ from broadbench.errors import DataError
 from broadbench.readers import read_arrays
 
 IMU_FIELDS = ("imu_gyr", "imu_acc", "imu_mag")
-FIELDS = IMU_FIELDS + ("opt_quat", "opt_pos", "movement")
+FIELDS = (*IMU_FIELDS, "opt_quat", "opt_pos", "movement")
 _WIDTH = {"imu_gyr": 3, "imu_acc": 3, "imu_mag": 3, "opt_quat": 4, "opt_pos": 3}
 _FETCH_HINT = "re-download it with `broadbench data fetch` or check the file"
 
@@ -76,7 +76,7 @@ def file_sha256(path: Path) -> str:
 
 
 def _read(path: Path) -> tuple[dict[str, np.ndarray], float, str]:
-    f = read_arrays(path, "trial", formats=("hdf5", "mat"), names=FIELDS + ("sampling_rate", "info"), hint=_FETCH_HINT)
+    f = read_arrays(path, "trial", formats=("hdf5", "mat"), names=(*FIELDS, "sampling_rate", "info"), hint=_FETCH_HINT)
     f.require(FIELDS, hint=_FETCH_HINT)
     arrays = {name: f.arrays[name] for name in FIELDS}
     rate = float(np.asarray(f.sampling_rate(hint=_FETCH_HINT)).reshape(-1)[0])
@@ -85,8 +85,8 @@ def _read(path: Path) -> tuple[dict[str, np.ndarray], float, str]:
         arrays["movement"] = np.asarray(arrays["movement"]).reshape(-1)
         info = str(np.asarray(f.arrays.get("info", np.array([""]))).reshape(-1)[0])
     else:
-        info = f.attrs.get("info", "")
-        info = info.decode() if isinstance(info, bytes) else str(info)
+        raw = f.attrs.get("info", "")
+        info = raw.decode() if isinstance(raw, bytes) else str(raw)
     return arrays, rate, info
 
 

@@ -197,7 +197,7 @@ class ResultsStore:
         pairs = ((k, t) for k in keys for t in trials)
         rows = [
             (algorithm, variant, version, k, t[0], t[1], v[0], v[1], v[2], st, rs, v[3], now)
-            for (k, t), v, st, rs in zip(pairs, values.tolist(), status, reason)
+            for (k, t), v, st, rs in zip(pairs, values.tolist(), status, reason, strict=True)
         ]
         if rows:
             db = self._conn()
@@ -249,7 +249,7 @@ class ResultsStore:
             rmse[ii, jj], runtime[ii, jj] = values[:, :3], values[:, 3]
             status[ii, jj] = np.array([h[2][7] for h in hits], dtype=object)
             reasons.update(((i, j), row[8]) for i, j, row in hits if row[7] != OK)
-        for i, j in zip(*np.nonzero(status == MISSING)):
+        for i, j in zip(*np.nonzero(status == MISSING), strict=True):
             reasons[(int(i), int(j))] = "not evaluated yet"
         return GridResult(
             algorithm,
@@ -301,11 +301,12 @@ class ResultsStore:
             self._conn()
             .execute(
                 "SELECT algorithm, variant, version, COUNT(DISTINCT params), COUNT(DISTINCT trial), COUNT(*), "
-                "SUM(status != 'ok') FROM results GROUP BY algorithm, variant, version ORDER BY algorithm, variant, version"
+                "SUM(status != 'ok') FROM results GROUP BY algorithm, variant, version "
+                "ORDER BY algorithm, variant, version"
             )
             .fetchall()
         )
-        return [StoreEntry(*r[:6], int(r[6] or 0)) for r in rows]
+        return [StoreEntry(a, v, ver, n_s, n_t, n_r, int(n_f or 0)) for a, v, ver, n_s, n_t, n_r, n_f in rows]
 
     def rows(self, algorithm: str | None = None, variant: str | None = None) -> list[dict]:
         """The flat results table, optionally for one algorithm (and variant)."""
@@ -313,9 +314,9 @@ class ResultsStore:
         if algorithm:
             sql, args = sql + " WHERE algorithm = ?", [algorithm]
             if variant:
-                sql, args = sql + " AND variant = ?", args + [variant]
+                sql, args = sql + " AND variant = ?", [*args, variant]
         rows = self._conn().execute(sql + " ORDER BY algorithm, variant, version, params, trial", args).fetchall()
-        return [dict(zip(COLUMNS, r)) for r in rows]
+        return [dict(zip(COLUMNS, r, strict=True)) for r in rows]
 
     def export_csv(self, path: str | os.PathLike, algorithm: str | None = None, variant: str | None = None) -> int:
         rows = self.rows(algorithm, variant)
