@@ -24,8 +24,8 @@ from reports_support import STORE_TRIALS, fill_store
 
 
 @pytest.fixture(scope="module")
-def store(tmp_path_factory, dataset):
-    return fill_store(tmp_path_factory.mktemp("store") / "results.sqlite", dataset)
+def store(tmp_path_factory, env_data):
+    return fill_store(tmp_path_factory.mktemp("store") / "results.sqlite", env_data)
 
 
 def test_rank_json_is_the_library_result_and_uses_each_tagp_setting(store, capsys):
@@ -60,9 +60,9 @@ def test_rank_table_and_bad_options(store, capsys):
     assert "not found" in capsys.readouterr().err
 
 
-def test_rank_on_a_selection_of_trials(store, capsys, data_dir):
+def test_rank_on_a_selection_of_trials(store, capsys, env_data):
     first = STORE_TRIALS.split(",")[0]
-    argv = ["rank", "--store", str(store.path), "--data", str(data_dir), "--trials", first, "--json"]
+    argv = ["rank", "--store", str(store.path), "--data", str(env_data.root), "--trials", first, "--json"]
     assert run([*argv, "--bootstrap", "0"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["overall"]["n_trials"] == 1
