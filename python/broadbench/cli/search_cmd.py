@@ -14,7 +14,7 @@ from broadbench.cli.progress import progress_bar
 from broadbench.data import Dataset
 from broadbench.metrics import METRICS, Metric
 from broadbench.search import SearchSummary, search
-from broadbench.search.leaderboard import Leaderboard, leaderboard
+from broadbench.search.leaderboard import INCLUDE_SLOW_COMMAND, Leaderboard, leaderboard
 from broadbench.search.summary import N_BOOTSTRAP
 from broadbench.store import DEFAULT_STORE, ResultsStore
 
@@ -106,12 +106,16 @@ def leaderboard_(
         ),
     ] = None,
     all_variants: Annotated[bool, typer.Option("--all-variants", help="every variant of each algorithm")] = False,
-    search_slow: Annotated[
+    include_slow: Annotated[
         bool,
         typer.Option(
-            "--search-slow",
-            help="also search slow (pure-Python) algorithms; by default they are scored at their default parameters",
+            "--include-slow",
+            help="also run the slow (pure-Python) adapters, at their default parameters (minutes more)",
         ),
+    ] = False,
+    search_slow: Annotated[
+        bool,
+        typer.Option("--search-slow", help="also run the slow adapters and search their parameters (much longer)"),
     ] = False,
     budget: Annotated[
         int,
@@ -136,6 +140,7 @@ def leaderboard_(
         algorithms,
         all_variants=all_variants,
         budget=budget,
+        include_slow=include_slow,
         search_slow=search_slow,
         seed=seed,
         n_bootstrap=bootstrap,
@@ -341,3 +346,7 @@ def print_leaderboard(board: Leaderboard) -> None:
         grows,
         caption=f"{trials_note(first.n_trials, first.n_trials_total)}",
     )
+    if board.not_run:
+        console.print(
+            f"not run (slow pure-Python adapters): {', '.join(board.not_run)} — `{INCLUDE_SLOW_COMMAND}` adds them"
+        )

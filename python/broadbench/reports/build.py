@@ -25,6 +25,7 @@ from broadbench.reports.html import FigureBlock, render_html
 from broadbench.reports.results import AlgorithmResult, _heading_meaningless, common_trial_count
 from broadbench.reports.style import Palette, figure_style
 from broadbench.reports.tables import Table, group_table, leaderboard_table, trial_table
+from broadbench.search.leaderboard import INCLUDE_SLOW_COMMAND, slow_targets
 from broadbench.search.summary import N_BOOTSTRAP
 
 FORMATS = ("pdf", "svg", "png")
@@ -147,6 +148,7 @@ def build_report_from_results(
     formats: tuple[str, ...] = FORMATS,
     seed: int = 0,
     n_bootstrap: int = N_BOOTSTRAP,
+    not_run: Sequence[str] = (),
 ) -> Report:
     """Writes figures (``figures/``), tables (``tables/``) and ``report.html`` for these results;
     ``seed``/``n_bootstrap`` draw the rank distribution from the same resamples as the TAGP CI."""
@@ -173,6 +175,11 @@ def build_report_from_results(
     n, total = common_trial_count(results)
     note = trials_note(n, total)
     report = Report(out, out / "report.html", [r.label for r in results], n, total)
+    if not_run:
+        report.skipped.append(
+            f"Not run: {', '.join(not_run)} (slow pure-Python adapters, ~100× slower than the rest); "
+            f"`{INCLUDE_SLOW_COMMAND}` adds them."
+        )
     blocks: list[FigureBlock] = []
 
     def add(key: str, title: str, caption: str, fig: Figure) -> None:
@@ -367,10 +374,13 @@ def build_report(
             )
         store = ResultsStore(path)
     results = load_results(store, algorithms, seed=seed, n_bootstrap=n_bootstrap)
+    stored = {r.algorithm for r in results}
+    not_run = [] if algorithms else [name for name in slow_targets() if name not in stored]
     return build_report_from_results(
         results,
         out_dir,
         data=data,
+        not_run=not_run,
         trial_hashes=_trial_hashes(store, results),
         command=command,
         source=str(store.path),

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from broadbench.algorithms import algorithm_names, get
 from broadbench.errors import SelectionError
@@ -14,9 +14,22 @@ def builtin_algorithms() -> list[str]:
     return [name for name in algorithm_names() if _kind(get(name)) == "builtin"]
 
 
-def default_targets() -> list[str]:
+INCLUDE_SLOW_COMMAND = "broadbench leaderboard --include-slow"
+
+
+def default_targets(include_slow: bool = False) -> list[str]:
     """What the leaderboard compares by default: the built-in algorithms and every adapter whose
-    library is installed (an adapter of a missing library would only fail on every trial)."""
+    library is installed (an adapter of a missing library would only fail on every trial) — without
+    the slow ones (pure-Python filters, ~100× slower than the rest) unless ``include_slow``."""
+    return [name for name in _installed() if include_slow or not get(name).slow]
+
+
+def slow_targets() -> list[str]:
+    """The installed algorithms a default leaderboard leaves out for their speed."""
+    return [name for name in _installed() if get(name).slow]
+
+
+def _installed() -> list[str]:
     import importlib.util
 
     return [
@@ -45,6 +58,7 @@ def parse_target(target: str) -> tuple[str, str | None]:
 @dataclass
 class Leaderboard:
     summaries: list[SearchSummary]
+    not_run: list[str] = field(default_factory=list)  # slow algorithms left out; INCLUDE_SLOW_COMMAND adds them
 
     @property
     def ranked(self) -> list[SearchSummary]:
@@ -62,6 +76,7 @@ class Leaderboard:
             "n_trials": first.n_trials if first else 0,
             "n_trials_total": first.n_trials_total if first else 0,
             "entries": [{"rank": k + 1, **s.to_json()} for k, s in enumerate(self.ranked)],
+            "not_run": {"algorithms": self.not_run, "command": INCLUDE_SLOW_COMMAND if self.not_run else None},
         }
 
 
@@ -80,17 +95,20 @@ def leaderboard(
     *,
     all_variants: bool = False,
     budget: int = BUDGET,
+    include_slow: bool = False,
     search_slow: bool = False,
     **search_options,
 ) -> Leaderboard:
     """Searches each target (``ALGO`` or ``ALGO@VARIANT``; default: :func:`default_targets`) on ``trials``,
     over its default grid or with ``budget`` settings of continuous search (see :func:`uses_grid`).
-    Algorithms marked slow (pure-Python filters, ~100× slower than the rest) are scored at their default
-    parameters unless ``search_slow``; each entry's ``search.mode`` says which of the three it got."""
+    Algorithms marked slow (pure-Python filters, ~100× slower than the rest) join the default targets with
+    ``include_slow`` and are then scored at their default parameters, unless ``search_slow`` (which implies
+    ``include_slow``); each entry's ``search.mode`` says which of the three it got."""
     from broadbench.search.engine import search
 
     pairs: list[tuple[str, str | None]] = []
-    for target in targets or default_targets():
+    include_slow = include_slow or search_slow
+    for target in targets or default_targets(include_slow):
         name, variant = parse_target(target)
         algo = get(name)
         if variant is None and all_variants:
@@ -111,4 +129,4 @@ def leaderboard(
                 trials, name, variant, optimize=optimize, budget=budget if optimize else None, **search_options
             )
         summaries.append(summary)
-    return Leaderboard(summaries)
+    return Leaderboard(summaries, [] if targets or include_slow else slow_targets())
