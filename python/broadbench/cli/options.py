@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from broadbench.errors import SelectionError
+from broadbench.errors import BroadbenchError, SelectionError
 
 DataOpt = Annotated[
     Path | None, typer.Option("--data", help="BROAD folder (default: $BROADBENCH_DATA, then the user data dir)")
@@ -20,6 +20,23 @@ CflagsOpt = Annotated[
     str | None,
     typer.Option("--cflags", help="compiler flags for C plugins (*.c/*.cpp; default: $BROADBENCH_CFLAGS, else -O2)"),
 ]
+
+FLAGS = {
+    "budget": "--budget",
+    "grid_items": "--grid",
+    "jobs": "--jobs",
+    "optimize": "--optimize",
+    "refine": "--refine",
+    "scheduler": "--scheduler",
+    "trials": "--trials",
+}
+"""The option each library argument is given by, for errors that name an argument (``BroadbenchError.argument``)."""
+
+
+def error_line(e: BroadbenchError) -> str:
+    """The one line an expected error prints: the library's message, plus the option it is about."""
+    flag = FLAGS.get(e.argument or "")
+    return f"{e.one_line()} (option {flag})" if flag else e.one_line()
 
 
 def parse_params(items: list[str] | None) -> dict[str, float]:
