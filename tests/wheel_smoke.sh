@@ -24,7 +24,7 @@ import broadbench
 
 root = files("broadbench")
 assert "site-packages" in str(root), f"broadbench imported from {root}, not from the installed wheel"
-for name in ("_core.pyi", "py.typed", "data/manifest.tsv"):
+for name in ("_core.pyi", "py.typed", "data/manifest.tsv", "algorithms/broadbench_plugin.h"):
     assert root.joinpath(name).is_file(), f"{name} is missing from the wheel"
 print("packaged files present:", broadbench.__version__)
 PY
