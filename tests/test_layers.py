@@ -30,7 +30,7 @@ FLOORS: list[tuple[str, ...]] = [
     ("broadbench.execution",),  # running missing cells: kernels, pools, Dask
     ("broadbench.search",),  # TAGP/ITOP, CV, optimiser, compare, leaderboard
     ("broadbench.reports",),  # figures, tables, report.html
-    ("broadbench.cli",),  # the command line
+    ("broadbench.cli", "broadbench.__main__"),  # the command line (and `python -m broadbench`)
 ]
 
 
