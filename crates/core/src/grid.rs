@@ -21,9 +21,11 @@
 use rayon::prelude::*;
 
 use crate::error::CoreError;
-use crate::filters::madgwick::{self, MagRef, Obs};
+use crate::filters::madgwick::{self, MagRef};
 use crate::filters::mahony::{self, MahonyParams, MahonyState};
-use crate::filters::{check_gain, check_len, check_rate, enu_to_nwu, initial_orientation, Filter, Imu, NWU_TO_ENU};
+use crate::filters::{
+    check_gain, check_len, check_rate, enu_to_nwu, initial_orientation, Filter, Imu, Obs, NWU_TO_ENU,
+};
 use crate::lanes::Scalar;
 use crate::metrics::{error_angles, reference_valid, RmseAccumulator};
 use crate::quat::{conj, mul, Quat};

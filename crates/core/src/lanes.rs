@@ -16,7 +16,7 @@ pub trait Real:
 }
 
 /// A scalar float type that can fill a lane.
-pub trait Scalar: Real + Default + PartialOrd + Send + Sync + 'static {
+pub trait Scalar: Real + Default + PartialOrd + std::fmt::Debug + Send + Sync + 'static {
     fn from_f64(v: f64) -> Self;
     fn to_f64(self) -> f64;
     fn is_nan(self) -> bool;

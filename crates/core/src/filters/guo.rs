@@ -207,6 +207,16 @@ impl Filter for Guo {
     fn quat(&self) -> Quat {
         self.state.q
     }
+
+    type State = GuoState;
+
+    fn state(&self) -> GuoState {
+        self.state
+    }
+
+    fn set_state(&mut self, state: GuoState) {
+        self.state = state;
+    }
 }
 
 #[cfg(test)]
@@ -365,26 +375,6 @@ mod tests {
             .map(|q| error_angles(q, &q_true)[0])
             .fold(0.0, f64::max);
         assert!(worst < 0.5f64.to_radians(), "static error {}°", worst.to_degrees());
-    }
-
-    #[test]
-    fn chunked_run_equals_one_run() {
-        let (gyr, acc, mag, _) = rotating_trial(400, 100.0, from_rotvec(&[0.1, 0.2, 0.3]), [0.5, -0.2, 0.1]);
-        let params = GuoParams::default();
-        let mut whole = Guo::new(&params, 100.0, &[1.0, 0.0, 0.0, 0.0]).unwrap();
-        let mut first = whole.clone();
-        for k in 0..400 {
-            whole.update(&gyr[k], &acc[k], &mag[k]);
-        }
-        for k in 0..150 {
-            first.update(&gyr[k], &acc[k], &mag[k]);
-        }
-        let mut second = Guo::new(&params, 100.0, &[1.0, 0.0, 0.0, 0.0]).unwrap();
-        second.state = first.state;
-        for k in 150..400 {
-            second.update(&gyr[k], &acc[k], &mag[k]);
-        }
-        assert_eq!(whole.state, second.state);
     }
 
     #[test]

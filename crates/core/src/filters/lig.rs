@@ -244,6 +244,16 @@ impl Filter for Lig {
     fn quat(&self) -> Quat {
         self.state.q
     }
+
+    type State = LigState;
+
+    fn state(&self) -> LigState {
+        self.state
+    }
+
+    fn set_state(&mut self, state: LigState) {
+        self.state = state;
+    }
 }
 
 #[cfg(test)]
@@ -335,26 +345,6 @@ mod tests {
             e_raw > 10f64.to_radians() && e_lig < 0.3 * e_raw,
             "raw {e_raw}, LIG {e_lig} rad"
         );
-    }
-
-    #[test]
-    fn chunked_run_equals_one_run() {
-        let (gyr, acc, mag, _) = turning(300, 100.0, |k| [0.1 * (k as f64).sin(), 0.0, 0.0]);
-        let params = LigParams::default();
-        let mut whole = Lig::new(&params, 100.0, &[1.0, 0.0, 0.0, 0.0]).unwrap();
-        let mut first = whole.clone();
-        for k in 0..300 {
-            whole.update(&gyr[k], &acc[k], &mag[k]);
-        }
-        for k in 0..120 {
-            first.update(&gyr[k], &acc[k], &mag[k]);
-        }
-        let mut second = Lig::new(&params, 100.0, &[1.0, 0.0, 0.0, 0.0]).unwrap();
-        second.state = first.state;
-        for k in 120..300 {
-            second.update(&gyr[k], &acc[k], &mag[k]);
-        }
-        assert_eq!(whole.state, second.state);
     }
 
     #[test]

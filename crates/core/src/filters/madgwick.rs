@@ -4,7 +4,7 @@
 //! (same operation order, exact `1/sqrtf` instead of the fast inverse square root), generic over
 //! [`Real`] so that the same code is the scalar reference and the lane-parallel grid kernel.
 
-use super::{check_gain, check_rate, enu_to_nwu, Filter, NWU_TO_ENU};
+use super::{check_gain, check_rate, enu_to_nwu, Filter, Obs, NWU_TO_ENU};
 use crate::error::CoreError;
 use crate::lanes::{Real, Scalar};
 use crate::quat::{mul, Quat};
@@ -49,39 +49,6 @@ impl Default for MadgwickParams {
 impl MadgwickParams {
     pub fn check(&self) -> Result<(), CoreError> {
         check_gain("beta", self.beta)
-    }
-}
-
-/// One sample after the checks x-io makes on the raw values, normalised the way it normalises.
-#[derive(Clone, Copy, Debug)]
-pub enum Obs<T> {
-    /// Accelerometer sample exactly zero: gyroscope integration only.
-    GyrOnly,
-    /// Magnetometer sample exactly zero: the IMU (6D) update with unit `acc`.
-    Acc([T; 3]),
-    /// The full (9D) update with unit `acc` and `mag`.
-    AccMag([T; 3], [T; 3]),
-}
-
-/// x-io's `recipNorm = 1/sqrtf(|v|²); v *= recipNorm`.
-#[inline(always)]
-pub fn normalise<T: Real>(v: [T; 3]) -> [T; 3] {
-    let r = T::c(1.0) / (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    [v[0] * r, v[1] * r, v[2] * r]
-}
-
-impl<T: Scalar> Obs<T> {
-    /// x-io's branches: mag exactly zero → IMU update; acc exactly zero → no correction.
-    #[inline(always)]
-    pub fn new(acc: [T; 3], mag: [T; 3]) -> Self {
-        let zero = |v: &[T; 3]| v.iter().all(|c| *c == T::default());
-        if zero(&acc) {
-            Obs::GyrOnly
-        } else if zero(&mag) {
-            Obs::Acc(normalise(acc))
-        } else {
-            Obs::AccMag(normalise(acc), normalise(mag))
-        }
     }
 }
 
@@ -204,19 +171,8 @@ pub struct Madgwick<T> {
     /// `1/sampleFreq` in `T`, as x-io computes it.
     pub dt: T,
     pub beta: T,
-    /// State: sensor-to-NWU quaternion `[q0, q1, q2, q3]` (readable and settable).
+    /// Sensor-to-NWU quaternion `[q0, q1, q2, q3]`, the filter's whole state.
     pub q: [T; 4],
-}
-
-impl<T: Scalar> Madgwick<T> {
-    /// State as sensor-to-ENU `f64`.
-    pub fn state(&self) -> Quat {
-        self.quat()
-    }
-
-    pub fn set_state(&mut self, q_enu: &Quat) {
-        self.q = enu_to_nwu(q_enu).map(T::from_f64);
-    }
 }
 
 impl<T: Scalar> Filter for Madgwick<T> {
@@ -225,15 +181,12 @@ impl<T: Scalar> Filter for Madgwick<T> {
     fn new(params: &MadgwickParams, rate: f64, q0: &Quat) -> Result<Self, CoreError> {
         params.check()?;
         check_rate(rate)?;
-        let dt = T::c(1.0) / T::from_f64(rate);
-        let mut f = Madgwick {
+        Ok(Madgwick {
             params: *params,
-            dt,
+            dt: T::c(1.0) / T::from_f64(rate),
             beta: T::from_f64(params.beta),
-            q: [T::default(); 4],
-        };
-        f.set_state(q0);
-        Ok(f)
+            q: enu_to_nwu(q0).map(T::from_f64),
+        })
     }
 
     #[inline]
@@ -245,6 +198,17 @@ impl<T: Scalar> Filter for Madgwick<T> {
 
     fn quat(&self) -> Quat {
         mul(&NWU_TO_ENU, &self.q.map(T::to_f64))
+    }
+
+    /// Sensor-to-NWU `[q0, q1, q2, q3]` in `T`.
+    type State = [T; 4];
+
+    fn state(&self) -> [T; 4] {
+        self.q
+    }
+
+    fn set_state(&mut self, q: [T; 4]) {
+        self.q = q;
     }
 }
 
@@ -357,46 +321,6 @@ mod tests {
         );
         assert!(e[0] < 1e-4, "gyro-only differs from strapdown by {e:?}");
         assert!(six_d.iter().flatten().all(|v| v.is_finite()));
-    }
-
-    #[test]
-    fn two_chunks_with_carried_state_equal_one_run() {
-        let (gyr, acc, mag, _, _) = synthetic(1000, 285.0);
-        let p = MadgwickParams {
-            beta: 0.12,
-            mag_ref: MagRef::Halved,
-        };
-        let imu = Imu {
-            gyr: &gyr,
-            acc: &acc,
-            mag: &mag,
-        };
-        let q0 = initial_orientation(&acc[0], &mag[0]);
-        let whole = run::<Madgwick<f32>>(&p, &imu, 285.0, Some(&q0)).unwrap();
-        let mut a = Madgwick::<f32>::new(&p, 285.0, &q0).unwrap();
-        let mut out = vec![[0.0; 4]; 1000];
-        let (lo, hi) = out.split_at_mut(400);
-        a.update_batch(
-            &Imu {
-                gyr: &gyr[..400],
-                acc: &acc[..400],
-                mag: &mag[..400],
-            },
-            lo,
-        )
-        .unwrap();
-        let mut b = Madgwick::<f32>::new(&p, 285.0, &[1.0, 0.0, 0.0, 0.0]).unwrap();
-        b.q = a.q;
-        b.update_batch(
-            &Imu {
-                gyr: &gyr[400..],
-                acc: &acc[400..],
-                mag: &mag[400..],
-            },
-            hi,
-        )
-        .unwrap();
-        assert_eq!(whole, out);
     }
 
     #[test]

@@ -4,8 +4,7 @@
 //! `1/sqrtf`), generic over [`Real`] so the same code is the scalar reference and the lane kernel.
 //! x-io's `twoKp`, `twoKi` are `2·Kp`, `2·Ki`; its `halfe` is half the cross-product error.
 
-use super::madgwick::Obs;
-use super::{check_gain, check_rate, enu_to_nwu, Filter, NWU_TO_ENU};
+use super::{check_gain, check_rate, enu_to_nwu, Filter, Obs, NWU_TO_ENU};
 use crate::error::CoreError;
 use crate::lanes::{Real, Scalar};
 use crate::quat::{mul, Quat};
@@ -134,31 +133,22 @@ pub struct Mahony<T> {
     pub state: MahonyState<T>,
 }
 
-impl<T: Scalar> Mahony<T> {
-    pub fn set_quat(&mut self, q_enu: &Quat) {
-        self.state.q = enu_to_nwu(q_enu).map(T::from_f64);
-    }
-}
-
 impl<T: Scalar> Filter for Mahony<T> {
     type Params = MahonyParams;
 
     fn new(params: &MahonyParams, rate: f64, q0: &Quat) -> Result<Self, CoreError> {
         params.check()?;
         check_rate(rate)?;
-        let zero = T::default();
-        let mut f = Mahony {
+        Ok(Mahony {
             params: *params,
             two_kp: T::from_f64(2.0 * params.kp),
             two_ki: T::from_f64(2.0 * params.ki),
             dt: T::c(1.0) / T::from_f64(rate),
             state: MahonyState {
-                q: [zero; 4],
-                integral: [zero; 3],
+                q: enu_to_nwu(q0).map(T::from_f64),
+                integral: [T::default(); 3],
             },
-        };
-        f.set_quat(q0);
-        Ok(f)
+        })
     }
 
     #[inline]
@@ -171,12 +161,22 @@ impl<T: Scalar> Filter for Mahony<T> {
     fn quat(&self) -> Quat {
         mul(&NWU_TO_ENU, &self.state.q.map(T::to_f64))
     }
+
+    type State = MahonyState<T>;
+
+    fn state(&self) -> MahonyState<T> {
+        self.state
+    }
+
+    fn set_state(&mut self, state: MahonyState<T>) {
+        self.state = state;
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::filters::{initial_orientation, run, Imu};
+    use crate::filters::{run, Imu};
     use crate::quat::{conj, from_rotvec, normalized};
 
     #[test]
@@ -248,45 +248,5 @@ mod tests {
         let e = crate::metrics::error_angles(&est[4999], &truth[4999]);
         // One sample of lag (the correction uses the pre-update state): |ω|·dt = 0.18°.
         assert!(e[2].to_degrees() < 0.18, "{e:?}");
-    }
-
-    #[test]
-    fn two_chunks_with_carried_state_equal_one_run() {
-        let n = 800;
-        let gyr: Vec<[f64; 3]> = (0..n).map(|k| [0.3 * (k as f64 * 0.01).sin(), 0.2, -0.1]).collect();
-        let acc: Vec<[f64; 3]> = (0..n).map(|k| [0.5, (k as f64 * 0.02).cos(), 9.7]).collect();
-        let mag: Vec<[f64; 3]> = (0..n).map(|k| [20.0, 3.0 * (k as f64 * 0.03).sin(), -40.0]).collect();
-        let p = MahonyParams { kp: 0.74, ki: 0.0012 };
-        let imu = Imu {
-            gyr: &gyr,
-            acc: &acc,
-            mag: &mag,
-        };
-        let q0 = initial_orientation(&acc[0], &mag[0]);
-        let whole = run::<Mahony<f32>>(&p, &imu, 285.0, Some(&q0)).unwrap();
-        let mut a = Mahony::<f32>::new(&p, 285.0, &q0).unwrap();
-        let mut out = vec![[0.0; 4]; n];
-        let (lo, hi) = out.split_at_mut(300);
-        a.update_batch(
-            &Imu {
-                gyr: &gyr[..300],
-                acc: &acc[..300],
-                mag: &mag[..300],
-            },
-            lo,
-        )
-        .unwrap();
-        let mut b = Mahony::<f32>::new(&p, 285.0, &[1.0, 0.0, 0.0, 0.0]).unwrap();
-        b.state = a.state;
-        b.update_batch(
-            &Imu {
-                gyr: &gyr[300..],
-                acc: &acc[300..],
-                mag: &mag[300..],
-            },
-            hi,
-        )
-        .unwrap();
-        assert_eq!(whole, out);
     }
 }

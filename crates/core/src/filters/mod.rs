@@ -8,13 +8,18 @@
 //! The x-io filters (Madgwick, Mahony) work in a north-west-up earth frame; they convert at the
 //! boundary with [`NWU_TO_ENU`].
 
+#[cfg(test)]
+mod conformance;
 pub mod guo;
 pub mod kf;
 pub mod lig;
 pub mod madgwick;
 pub mod mahony;
 
+use std::fmt::Debug;
+
 use crate::error::{first_non_finite, CoreError};
+use crate::lanes::{Real, Scalar};
 use crate::quat::{conj, mul, normalized, Quat};
 
 const H: f64 = std::f64::consts::FRAC_1_SQRT_2;
@@ -26,6 +31,9 @@ pub trait Filter: Clone + Send + Sized {
     /// Tuning parameters (units and defaults documented per filter).
     type Params: Copy + Send + Sync;
 
+    /// What `state` returns and `set_state` takes.
+    type State: Clone + PartialEq + Debug + Send;
+
     /// The filter at orientation `q0` (sensor-to-ENU) for samples at `rate` Hz.
     fn new(params: &Self::Params, rate: f64, q0: &Quat) -> Result<Self, CoreError>;
 
@@ -34,6 +42,13 @@ pub trait Filter: Clone + Send + Sized {
 
     /// Current estimate, sensor-to-ENU, unit norm.
     fn quat(&self) -> Quat;
+
+    /// Everything `update` changes, in the filter's own frame and precision.
+    fn state(&self) -> Self::State;
+
+    /// A filter built with the same parameters and rate continues a run bit for bit from the
+    /// `state()` of another (the chunk property every filter is tested for in `conformance`).
+    fn set_state(&mut self, state: Self::State);
 
     /// Runs `update` over a batch, writing the state after each sample to `out`.
     fn update_batch(&mut self, imu: &Imu<'_>, out: &mut [Quat]) -> Result<(), CoreError> {
@@ -44,6 +59,40 @@ pub trait Filter: Clone + Send + Sized {
             *o = self.quat();
         }
         Ok(())
+    }
+}
+
+/// One sample after the checks x-io makes on the raw values, normalised the way it normalises
+/// (shared by the x-io filters, scalar and lane-parallel).
+#[derive(Clone, Copy, Debug)]
+pub enum Obs<T> {
+    /// Accelerometer sample exactly zero: gyroscope integration only.
+    GyrOnly,
+    /// Magnetometer sample exactly zero: the IMU (6D) update with unit `acc`.
+    Acc([T; 3]),
+    /// The full (9D) update with unit `acc` and `mag`.
+    AccMag([T; 3], [T; 3]),
+}
+
+/// x-io's `recipNorm = 1/sqrtf(|v|²); v *= recipNorm`.
+#[inline(always)]
+pub fn normalise<T: Real>(v: [T; 3]) -> [T; 3] {
+    let r = T::c(1.0) / (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    [v[0] * r, v[1] * r, v[2] * r]
+}
+
+impl<T: Scalar> Obs<T> {
+    /// x-io's branches: mag exactly zero → IMU update; acc exactly zero → no correction.
+    #[inline(always)]
+    pub fn new(acc: [T; 3], mag: [T; 3]) -> Self {
+        let zero = |v: &[T; 3]| v.iter().all(|c| *c == T::default());
+        if zero(&acc) {
+            Obs::GyrOnly
+        } else if zero(&mag) {
+            Obs::Acc(normalise(acc))
+        } else {
+            Obs::AccMag(normalise(acc), normalise(mag))
+        }
     }
 }
 
