@@ -11,9 +11,11 @@ metric included.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import platform
+import resource
 import shutil
 import subprocess
 import sys
@@ -131,42 +133,55 @@ def grid_walls(data_dir: str, quick: bool) -> tuple[list[dict], dict]:
                 "ratio": f"{steps / wall / 1e6:.0f} M steps/s",
             }
         )
-    if shutil.which("broadbench") or (Path(sys.executable).parent / "broadbench").exists():
-        exe = shutil.which("broadbench") or str(Path(sys.executable).parent / "broadbench")
-        for name in ("madgwick",) if quick else ("madgwick", "mahony"):
-            # Best of three for the sub-second Madgwick search, where one slow start-up shows.
-            repeat = 3 if name == "madgwick" else 1
-            walls_e2e, proc = [], None
-            for _ in range(repeat):
-                with tempfile.TemporaryDirectory() as tmp:
-                    cmd = [
-                        exe,
-                        "search",
-                        name,
-                        "--variant",
-                        "xio",
-                        "--data",
-                        data_dir,
-                        "--store",
-                        str(Path(tmp) / "s.sqlite"),
-                        "--json",
-                    ]
-                    start = time.perf_counter()
-                    proc = subprocess.run(cmd, capture_output=True, text=True)
-                    walls_e2e.append(time.perf_counter() - start)
-            ok = proc.returncode == 0
-            rows.append(
-                {
-                    "item": "(b) paper grid, end to end",
-                    "what": f"broadbench search {name} --variant xio",
-                    "mode": "fresh store, CLI start-up and store writes included"
-                    + (", best of 3" if repeat > 1 else ""),
-                    "value": min(walls_e2e) if ok else float("nan"),
-                    "unit": "s wall",
-                    "ratio": "" if ok else f"failed: {proc.stderr.strip()[-80:]}",
-                }
-            )
     return rows, walls
+
+
+def _search_cli(exe: str, name: str, data_dir: str) -> tuple[bool, float, float, str]:
+    """One ``broadbench search NAME --variant xio`` on a fresh store: (ok, wall s, CPU s of the
+    process and its threads, stderr tail)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [exe, "search", name, "--variant", "xio", "--data", data_dir, "--store", str(Path(tmp) / "s.sqlite")]
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        start = time.perf_counter()
+        proc = subprocess.run([*cmd, "--json"], check=False, capture_output=True, text=True)
+        wall = time.perf_counter() - start
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return proc.returncode == 0, wall, cpu, proc.stderr.strip()[-80:]
+
+
+def search_overhead(data_dir: str, quick: bool) -> list[dict]:
+    """(b) the paper's grids end to end through ``broadbench search`` (CLI start-up, trial loading,
+    store writes, summary) against the fused kernel alone on the same trials, both in this run, best
+    of three each. The overhead column is end to end over kernel-only, in wall time and in process CPU
+    time (the CPU ratio holds on a loaded machine, the wall ratio does not)."""
+    exe = shutil.which("broadbench") or str(Path(sys.executable).parent / "broadbench")
+    if not Path(exe).exists():
+        return []
+    trials = Dataset.open(data_dir).trials()
+    rows = []
+    for name in ("madgwick",) if quick else ("madgwick", "mahony"):
+        kernel = madgwick_grid if name == "madgwick" else mahony_grid
+        settings = expand_grid(GRIDS[name])
+        kernel(trials, "xio", settings[:64])  # trials prepared once, as the search's chunks reuse them
+        wall_k, cpu_k = min(timed(functools.partial(kernel, trials, "xio", settings)) for _ in range(3))
+        runs = [_search_cli(exe, name, data_dir) for _ in range(3)]
+        ok = all(r[0] for r in runs)
+        wall_e, cpu_e = min(r[1] for r in runs), min(r[2] for r in runs)
+        rows.append(
+            {
+                "item": "(b) paper grid, end to end",
+                "what": f"broadbench search {name} --variant xio",
+                "mode": "fresh store, CLI start-up, trial loading, store writes, summary; best of 3",
+                "value": wall_e if ok else float("nan"),
+                "unit": "s wall",
+                "ratio": f"kernel alone {wall_k:.2f} s wall, {cpu_k:.2f} s CPU; end to end {cpu_e:.2f} s CPU"
+                if ok
+                else f"failed: {runs[-1][3]}",
+                "overhead": f"+{wall_e / wall_k - 1:.0%} wall, +{cpu_e / cpu_k - 1:.0%} CPU" if ok else "",
+            }
+        )
+    return rows
 
 
 def baseline(data_dir: str, walls: dict, quick: bool) -> list[dict]:
@@ -259,7 +274,8 @@ def main() -> None:
     trials = ds.trials()
     rows = kernel_rates(trials, args.quick)
     grid_rows, walls = grid_walls(str(ds.root), args.quick)
-    rows += grid_rows + baseline(str(ds.root), walls, args.quick) + peers(str(ds.root))
+    rows += grid_rows + search_overhead(str(ds.root), args.quick)
+    rows += baseline(str(ds.root), walls, args.quick) + peers(str(ds.root))
     load = os.getloadavg()
     machine = (
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, lane ISA {_core.cpu_isa()}; "
@@ -267,8 +283,8 @@ def main() -> None:
     )
     print_table(
         "broadbench benchmark (make bench)",
-        ["item", "what", "mode", "value", "unit", "ratio / note"],
-        [[r["item"], r["what"], r["mode"], r["value"], r["unit"], r["ratio"]] for r in rows],
+        ["item", "what", "mode", "value", "unit", "ratio / note", "overhead"],
+        [[r["item"], r["what"], r["mode"], r["value"], r["unit"], r["ratio"], r.get("overhead", "")] for r in rows],
         caption=f"{machine}; grids on {trials_note(len(trials), ds.n_total)}",
     )
     if args.json:

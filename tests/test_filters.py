@@ -25,7 +25,7 @@ import pytest
 
 from broadbench import _core
 from broadbench.algorithms import get
-from broadbench.algorithms.complementary import madgwick_grid, mahony_grid
+from broadbench.algorithms.complementary import grid_trials, madgwick_grid, mahony_grid, prepared_trials
 from broadbench.cli.main import run
 from broadbench.errors import DataError, SelectionError
 from broadbench.evaluation import evaluate_grid
@@ -169,6 +169,22 @@ def test_grid_of_one_setting_equals_row_of_larger_grid(short_trials):
     many = madgwick_grid(short_trials, "xio", [{"beta": b} for b in (0.05, 0.12, 0.2)])
     assert one.shape == (1, 2, 3)
     np.testing.assert_array_equal(one[0], many[1])
+
+
+def test_prepared_trials_equal_arrays_and_serve_both_filters(short_trials):
+    """One conversion (``PreparedTrials``) for every chunk and both float32 filters gives the same bits
+    as converting the arrays in each call; a handle of the other precision is refused."""
+    arrays = grid_trials(short_trials)
+    handle = _core.PreparedTrials(arrays, "float32")
+    assert len(handle) == 2 and handle.precision == "float32"
+    beta = np.array([0.05, 0.12, 0.2])
+    np.testing.assert_array_equal(_core.madgwick_grid(handle, beta), _core.madgwick_grid(arrays, beta))
+    kp, ki = np.array([0.5, 0.74]), np.array([0.0, 0.0012])
+    np.testing.assert_array_equal(_core.mahony_grid(handle, kp, ki), _core.mahony_grid(arrays, kp, ki))
+    # The search's chunks pass new lists of the same trials: one conversion serves them all.
+    assert prepared_trials(short_trials, "float32") is prepared_trials(list(short_trials), "float32")
+    with pytest.raises(ValueError, match="prepared in float32, this variant runs in float64"):
+        _core.mahony_grid(handle, kp, ki, variant="f64")
 
 
 def test_grid_of_100000_settings(dataset):

@@ -76,15 +76,25 @@ def mahony(
 ) -> npt.NDArray[np.float64]: ...
 def initial_orientation(acc: tuple[float, float, float], mag: tuple[float, float, float]) -> list[float]: ...
 def cpu_isa() -> str: ...
+def grid_precision(algorithm: str, variant: str) -> str: ...
+
+class PreparedTrials:
+    """Trials checked and converted once for the lane grid kernels (``"float32"`` or ``"float64"``)."""
+
+    def __new__(cls, trials: list[_GridTrial], precision: str) -> PreparedTrials: ...
+    @property
+    def precision(self) -> str: ...
+    def __len__(self) -> int: ...
+
 def madgwick_grid(
-    trials: list[_GridTrial],
+    trials: PreparedTrials | list[_GridTrial],
     beta: npt.NDArray[np.float64],
     variant: str = "xio",
     isa: str = "auto",
     threads: int | None = None,
 ) -> npt.NDArray[np.float64]: ...
 def mahony_grid(
-    trials: list[_GridTrial],
+    trials: PreparedTrials | list[_GridTrial],
     kp: npt.NDArray[np.float64],
     ki: npt.NDArray[np.float64],
     variant: str = "xio",

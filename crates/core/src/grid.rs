@@ -7,16 +7,18 @@
 //!   [`crate::metrics`] accumulated per sample. New filters get grid search through it.
 //! * the lane kernels ([`madgwick_grid`], [`mahony_grid`]) run settings side by side in SIMD
 //!   lanes (16 × f32 per AVX-512 register, 8 on AVX2, 8 in the portable array type; half as many
-//!   f64), up to four registers per task (see `dispatch!`). `Isa::Scalar` runs the same code on
-//!   [`simd::Reg`]: scalar instructions, one setting per register, four settings interleaved.
+//!   f64), up to four registers per task (see `simd::lane_dispatch!`). `Isa::Scalar` runs the same code on
+//!   [`crate::simd::Reg`]: scalar instructions, one setting per register, four settings interleaved.
 //!   The step is the scalar reference step instantiated on the vector types of [`crate::simd`],
 //!   so each lane's trajectory is bit-identical to the scalar one. The per-sample branch (which
 //!   x-io update applies) is the same for all lanes because they share the data. The metric
-//!   is the lane form in [`crate::simd`] in the lanes' own precision (an f64 metric on f32
+//!   is the lane form in [`crate::metrics::lane`] in the lanes' own precision (an f64 metric on f32
 //!   lanes, two f64 vectors per f32 one, took about half of each step), squares summed in f64.
 //!
 //! Work is split into (trial, chunk of settings) tasks for rayon; the CPU's vector width is
 //! detected at run time, so one build uses AVX-512 or AVX2 where present.
+
+use std::any::Any;
 
 use rayon::prelude::*;
 
@@ -27,9 +29,10 @@ use crate::filters::{
     check_gain, check_len, check_rate, enu_to_nwu, initial_orientation, Filter, Imu, Obs, NWU_TO_ENU,
 };
 use crate::lanes::Scalar;
+use crate::metrics::lane::half_error_angles;
 use crate::metrics::{error_angles, reference_valid, RmseAccumulator};
 use crate::quat::{conj, mul, Quat};
-use crate::simd::{self, Lane, Pair, Reg, Simd, V};
+use crate::simd::{lane_dispatch, Isa, Lane, Precision, Simd};
 
 /// One trial as the grid needs it: IMU samples, rate, ground truth and the movement mask.
 #[derive(Clone, Copy, Debug)]
@@ -55,73 +58,6 @@ impl TrialData<'_> {
 
     fn q0(&self) -> Quat {
         initial_orientation(&self.imu.acc[0], &self.imu.mag[0])
-    }
-}
-
-/// Instruction set of the lane kernels; `Auto` picks the widest the CPU has.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Isa {
-    Auto,
-    Avx512,
-    Avx2,
-    /// Baseline x86-64 (SSE2) or any other architecture.
-    Portable,
-    /// The scalar kernel: one setting per scalar register, up to four settings interleaved
-    /// (same prepared data and metric as the lane kernels).
-    Scalar,
-}
-
-impl Isa {
-    /// The ISA `Auto` resolves to on this CPU.
-    pub fn detect() -> Isa {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if is_x86_feature_detected!("avx512f") {
-                return Isa::Avx512;
-            }
-            if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
-                return Isa::Avx2;
-            }
-        }
-        Isa::Portable
-    }
-
-    /// The instruction encoding the scalar kernel is compiled for: VEX (AVX2) where present, as
-    /// three-operand forms save register copies. Not AVX-512: `Reg`'s barrier pins values to
-    /// xmm0–15, so the extra registers only add copies (measured 15 vs 22 M steps/s).
-    fn scalar_encoding() -> Isa {
-        match Isa::detect() {
-            Isa::Portable => Isa::Portable,
-            _ => Isa::Avx2,
-        }
-    }
-
-    fn resolve(self) -> Result<Isa, CoreError> {
-        let detected = Isa::detect();
-        let rank = |i: Isa| match i {
-            Isa::Avx512 => 2,
-            Isa::Avx2 => 1,
-            _ => 0,
-        };
-        match self {
-            Isa::Auto => Ok(detected),
-            Isa::Avx512 | Isa::Avx2 if rank(self) > rank(detected) => Err(CoreError::BadParameter {
-                name: format!("isa={self:?}"),
-                value: f64::NAN,
-                reason: "not supported by this CPU",
-            }),
-            other => Ok(other),
-        }
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Isa::Auto => "auto",
-            Isa::Avx512 => "avx512",
-            Isa::Avx2 => "avx2",
-            Isa::Portable => "portable",
-            Isa::Scalar => "scalar",
-        }
     }
 }
 
@@ -152,7 +88,7 @@ pub fn grid_scalar<F: Filter>(trials: &[TrialData<'_>], settings: &[F::Params]) 
 
 /// A trial converted once for all settings: samples cast to `T` and normalised as x-io does,
 /// ground truth in the filters' NWU frame and in `T` (NaN row where the sample does not count).
-struct Prepared<T> {
+pub struct Prepared<T> {
     samples: Vec<([T; 3], Obs<T>)>,
     refs: Vec<[T; 4]>,
     q0: [T; 4],
@@ -190,6 +126,52 @@ impl<T: Scalar> Prepared<T> {
             q0,
             dt: T::c(1.0) / T::from_f64(t.rate),
         }
+    }
+}
+
+/// Checked trials converted once into the lane kernels' layout and precision, for any number of
+/// grids over them (both x-io filters of one precision use the same conversion): a search that
+/// runs many chunks of settings converts its trials once, not once per chunk.
+pub enum PreparedTrials {
+    F32(Vec<Prepared<f32>>),
+    F64(Vec<Prepared<f64>>),
+}
+
+impl PreparedTrials {
+    pub fn new(trials: &[TrialData<'_>], precision: Precision) -> Result<Self, CoreError> {
+        check_trials(trials)?;
+        Ok(match precision {
+            Precision::F32 => PreparedTrials::F32(trials.par_iter().map(Prepared::new).collect()),
+            Precision::F64 => PreparedTrials::F64(trials.par_iter().map(Prepared::new).collect()),
+        })
+    }
+
+    pub fn precision(&self) -> Precision {
+        match self {
+            PreparedTrials::F32(_) => Precision::F32,
+            PreparedTrials::F64(_) => Precision::F64,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        match self {
+            PreparedTrials::F32(v) => v.len(),
+            PreparedTrials::F64(v) => v.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The trials in `T`, which `lane_dispatch!` picked from [`Self::precision`].
+    fn get<T: Scalar>(&self) -> &[Prepared<T>] {
+        let any: &dyn Any = match self {
+            PreparedTrials::F32(v) => v,
+            PreparedTrials::F64(v) => v,
+        };
+        any.downcast_ref::<Vec<Prepared<T>>>()
+            .expect("the lane type's scalar is the prepared precision")
     }
 }
 
@@ -286,7 +268,7 @@ fn run_lanes<X: Lane, K: LaneFilter<X>>(k: &K, p: &Prepared<X::S>, first: usize)
         };
         k.step(&mut state, dt, splat3::<X>(g), obs);
         if !r[0].is_nan() {
-            let e = simd::half_error_angles(&K::quat(&state), r);
+            let e = half_error_angles(&K::quat(&state), r);
             for (h, sum) in sum.iter_mut().enumerate().take(X::HALVES) {
                 for m in 0..3 {
                     let e = e[m].widen(h);
@@ -325,14 +307,14 @@ isa_entry!(run_avx512, "avx512f,avx2,fma");
 isa_entry!(run_avx2, "avx2,fma");
 
 /// `isa` is the instruction set the loop is compiled for (the lane type `X` is chosen by the caller).
-fn run_grid<X: Lane, K: LaneFilter<X>>(k: &K, trials: &[TrialData<'_>], n_settings: usize, isa: Isa) -> Vec<[f64; 3]> {
-    let prepared: Vec<Prepared<X::S>> = trials.par_iter().map(Prepared::new).collect();
-    let n_t = trials.len();
+fn run_grid<X: Lane, K: LaneFilter<X>>(k: &K, trials: &PreparedTrials, n_settings: usize, isa: Isa) -> Vec<[f64; 3]> {
+    let prepared = trials.get::<X::S>();
+    let n_t = prepared.len();
     let lanes = X::N;
     let chunks = n_settings.div_ceil(lanes);
     // Longest trials first so the tail of the schedule is short ones.
     let mut order: Vec<usize> = (0..n_t).collect();
-    order.sort_by_key(|&t| std::cmp::Reverse(trials[t].imu.len()));
+    order.sort_by_key(|&t| std::cmp::Reverse(prepared[t].samples.len()));
     let tasks: Vec<(usize, usize)> = order.iter().flat_map(|&t| (0..chunks).map(move |c| (t, c))).collect();
     type Cell = ((usize, usize), Vec<[f64; 3]>);
     let results: Vec<Cell> = tasks
@@ -384,69 +366,17 @@ pub fn with_threads<R: Send>(threads: Option<usize>, f: impl FnOnce() -> R + Sen
     }
 }
 
-/// Float precision of a kernel.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Precision {
-    F32,
-    F64,
-}
-
 fn check_trials(trials: &[TrialData<'_>]) -> Result<(), CoreError> {
     trials.iter().try_for_each(TrialData::check)
 }
 
-/// Runs `run_grid` with the lane type of `isa` and `precision`: as many registers per task as
-/// the settings fill (a half-empty group costs what a full one does). One step is a long serial
-/// chain of sqrt and division, so independent registers stepped together overlap their
-/// latencies: on AVX-512 f32 four registers (64 lanes) beat two by ~1.4×; eight spill and lose;
-/// f64 four (32 lanes) beat two by ~1.15× for Mahony and tie for Madgwick.
-/// The scalar kernel gains the same way: four interleaved settings run at ~1.7× one (22 vs 13 M
-/// Madgwick steps/s); eight gain nothing more.
-macro_rules! dispatch {
-    ($kernel:expr, $trials:expr, $n:expr, $isa:expr, $prec:expr) => {{
-        let (k, t, n, isa) = (&$kernel, $trials, $n, $isa);
-        match (isa, $prec) {
-            #[cfg(target_arch = "x86_64")]
-            (Isa::Avx512, Precision::F32) if n <= 16 => run_grid::<simd::F32x16, _>(k, t, n, isa),
-            #[cfg(target_arch = "x86_64")]
-            (Isa::Avx512, Precision::F32) if n <= 32 => run_grid::<Pair<simd::F32x16>, _>(k, t, n, isa),
-            #[cfg(target_arch = "x86_64")]
-            (Isa::Avx512, Precision::F32) => run_grid::<Pair<Pair<simd::F32x16>>, _>(k, t, n, isa),
-            #[cfg(target_arch = "x86_64")]
-            (Isa::Avx512, Precision::F64) if n <= 8 => run_grid::<simd::F64x8, _>(k, t, n, isa),
-            #[cfg(target_arch = "x86_64")]
-            (Isa::Avx512, Precision::F64) if n <= 16 => run_grid::<Pair<simd::F64x8>, _>(k, t, n, isa),
-            #[cfg(target_arch = "x86_64")]
-            (Isa::Avx512, Precision::F64) => run_grid::<Pair<Pair<simd::F64x8>>, _>(k, t, n, isa),
-            #[cfg(target_arch = "x86_64")]
-            (Isa::Avx2, Precision::F32) if n <= 8 => run_grid::<simd::F32x8, _>(k, t, n, isa),
-            #[cfg(target_arch = "x86_64")]
-            (Isa::Avx2, Precision::F32) => run_grid::<Pair<simd::F32x8>, _>(k, t, n, isa),
-            #[cfg(target_arch = "x86_64")]
-            (Isa::Avx2, Precision::F64) if n <= 4 => run_grid::<simd::F64x4, _>(k, t, n, isa),
-            #[cfg(target_arch = "x86_64")]
-            (Isa::Avx2, Precision::F64) => run_grid::<Pair<simd::F64x4>, _>(k, t, n, isa),
-            (Isa::Scalar, Precision::F32) if n <= 1 => run_grid::<Reg<f32>, _>(k, t, n, Isa::scalar_encoding()),
-            (Isa::Scalar, Precision::F32) if n <= 2 => run_grid::<Pair<Reg<f32>>, _>(k, t, n, Isa::scalar_encoding()),
-            (Isa::Scalar, Precision::F32) => run_grid::<Pair<Pair<Reg<f32>>>, _>(k, t, n, Isa::scalar_encoding()),
-            (Isa::Scalar, Precision::F64) if n <= 1 => run_grid::<Reg<f64>, _>(k, t, n, Isa::scalar_encoding()),
-            (Isa::Scalar, Precision::F64) if n <= 2 => run_grid::<Pair<Reg<f64>>, _>(k, t, n, Isa::scalar_encoding()),
-            (Isa::Scalar, Precision::F64) => run_grid::<Pair<Pair<Reg<f64>>>, _>(k, t, n, Isa::scalar_encoding()),
-            (_, Precision::F32) => run_grid::<V<f32, 8>, _>(k, t, n, Isa::Portable),
-            (_, Precision::F64) => run_grid::<V<f64, 4>, _>(k, t, n, Isa::Portable),
-        }
-    }};
-}
-
-/// Madgwick over `betas` on every trial: `(S, T)` RMSE rows in rad.
+/// Madgwick over `betas` on every prepared trial, in the trials' precision: `(S, T)` RMSE rows in rad.
 pub fn madgwick_grid(
-    trials: &[TrialData<'_>],
+    trials: &PreparedTrials,
     betas: &[f64],
     mag_ref: MagRef,
-    precision: Precision,
     isa: Isa,
 ) -> Result<Vec<[f64; 3]>, CoreError> {
-    check_trials(trials)?;
     for &b in betas {
         check_gain("beta", b)?;
     }
@@ -458,17 +388,13 @@ pub fn madgwick_grid(
         beta: betas.to_vec(),
         mag_ref,
     };
-    Ok(dispatch!(k, trials, betas.len(), isa, precision))
+    let n = betas.len();
+    Ok(lane_dispatch!(run_grid(&k, trials, n), n, isa, trials.precision()))
 }
 
-/// Mahony over `(Kp, Ki)` settings on every trial: `(S, T)` RMSE rows in rad.
-pub fn mahony_grid(
-    trials: &[TrialData<'_>],
-    gains: &[(f64, f64)],
-    precision: Precision,
-    isa: Isa,
-) -> Result<Vec<[f64; 3]>, CoreError> {
-    check_trials(trials)?;
+/// Mahony over `(Kp, Ki)` settings on every prepared trial, in the trials' precision: `(S, T)` RMSE
+/// rows in rad.
+pub fn mahony_grid(trials: &PreparedTrials, gains: &[(f64, f64)], isa: Isa) -> Result<Vec<[f64; 3]>, CoreError> {
     for &(kp, ki) in gains {
         MahonyParams { kp, ki }.check()?;
     }
@@ -480,7 +406,8 @@ pub fn mahony_grid(
         two_kp: gains.iter().map(|g| 2.0 * g.0).collect(),
         two_ki: gains.iter().map(|g| 2.0 * g.1).collect(),
     };
-    Ok(dispatch!(k, trials, gains.len(), isa, precision))
+    let n = gains.len();
+    Ok(lane_dispatch!(run_grid(&k, trials, n), n, isa, trials.precision()))
 }
 
 #[cfg(test)]
@@ -588,12 +515,9 @@ mod tests {
                     Precision::F32 => grid_scalar::<Madgwick<f32>>(&trials, &params).unwrap(),
                     Precision::F64 => grid_scalar::<Madgwick<f64>>(&trials, &params).unwrap(),
                 };
+                let prepared = PreparedTrials::new(&trials, prec).unwrap();
                 for isa in isas() {
-                    close(
-                        &madgwick_grid(&trials, &betas, mag_ref, prec, isa).unwrap(),
-                        &want,
-                        prec,
-                    );
+                    close(&madgwick_grid(&prepared, &betas, mag_ref, isa).unwrap(), &want, prec);
                 }
             }
         }
@@ -604,8 +528,9 @@ mod tests {
                 Precision::F32 => grid_scalar::<Mahony<f32>>(&trials, &params).unwrap(),
                 Precision::F64 => grid_scalar::<Mahony<f64>>(&trials, &params).unwrap(),
             };
+            let prepared = PreparedTrials::new(&trials, prec).unwrap();
             for isa in isas() {
-                close(&mahony_grid(&trials, &gains, prec, isa).unwrap(), &want, prec);
+                close(&mahony_grid(&prepared, &gains, isa).unwrap(), &want, prec);
             }
         }
     }
@@ -613,19 +538,40 @@ mod tests {
     #[test]
     fn empty_and_invalid_grids() {
         let owned = trial(50, 0.0);
-        let trials = [view(&owned)];
-        assert!(madgwick_grid(&trials, &[], MagRef::Halved, Precision::F32, Isa::Auto)
+        let trials = PreparedTrials::new(&[view(&owned)], Precision::F32).unwrap();
+        assert!(madgwick_grid(&trials, &[], MagRef::Halved, Isa::Auto)
             .unwrap()
             .is_empty());
-        assert!(madgwick_grid(&trials, &[f64::NAN], MagRef::Halved, Precision::F32, Isa::Auto).is_err());
-        assert!(mahony_grid(&trials, &[(0.5, -1.0)], Precision::F32, Isa::Auto).is_err());
+        assert!(madgwick_grid(&trials, &[f64::NAN], MagRef::Halved, Isa::Auto).is_err());
+        assert!(mahony_grid(&trials, &[(0.5, -1.0)], Isa::Auto).is_err());
         let short = Owned {
             movement: vec![true; 10],
             ..trial(50, 0.0)
         };
         assert!(matches!(
-            madgwick_grid(&[view(&short)], &[0.1], MagRef::Halved, Precision::F32, Isa::Auto),
+            PreparedTrials::new(&[view(&short)], Precision::F32),
             Err(CoreError::LengthMismatch { what: "movement", .. })
         ));
+    }
+
+    #[test]
+    fn one_preparation_serves_both_filters_and_every_chunk() {
+        let owned = [trial(700, 1.0), trial(300, 2.0)];
+        let views: Vec<TrialData> = owned.iter().map(view).collect();
+        let prepared = PreparedTrials::new(&views, Precision::F32).unwrap();
+        let betas: Vec<f64> = (1..=70).map(|i| 0.005 * i as f64).collect();
+        let whole = madgwick_grid(&prepared, &betas, MagRef::Halved, Isa::Auto).unwrap();
+        // Chunks of settings over the same preparation give the rows of the whole grid exactly.
+        let mut chunked = madgwick_grid(&prepared, &betas[..64], MagRef::Halved, Isa::Auto).unwrap();
+        chunked.extend(madgwick_grid(&prepared, &betas[64..], MagRef::Halved, Isa::Auto).unwrap());
+        let bits = |v: &[[f64; 3]]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&whole), bits(&chunked));
+        let gains = [(0.74, 0.0012), (0.5, 0.0)];
+        let params: Vec<MahonyParams> = gains.iter().map(|&(kp, ki)| MahonyParams { kp, ki }).collect();
+        close(
+            &mahony_grid(&prepared, &gains, Isa::Auto).unwrap(),
+            &grid_scalar::<Mahony<f32>>(&views, &params).unwrap(),
+            Precision::F32,
+        );
     }
 }

@@ -4,7 +4,8 @@
 use broadbench_core::filters::madgwick::{Madgwick, MadgwickParams, MagRef};
 use broadbench_core::filters::mahony::{Mahony, MahonyParams};
 use broadbench_core::filters::{self, Imu};
-use broadbench_core::grid::{self, Isa, Precision, TrialData};
+use broadbench_core::grid::{self, TrialData};
+use broadbench_core::simd::{Isa, Precision};
 use broadbench_core::{baseline, metrics, CoreError};
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -246,12 +247,111 @@ fn values<'a>(a: &'a PyReadonlyArray1<'_, f64>, what: &str) -> PyResult<&'a [f64
         .map_err(|_| PyValueError::new_err(format!("{what}: must be a C-contiguous float64 vector")))
 }
 
+fn precision_from(name: &str) -> PyResult<Precision> {
+    match name {
+        "float32" => Ok(Precision::F32),
+        "float64" => Ok(Precision::F64),
+        _ => Err(PyValueError::new_err(format!(
+            "precision '{name}': expected float32 or float64"
+        ))),
+    }
+}
+
+fn precision_name(p: Precision) -> &'static str {
+    match p {
+        Precision::F32 => "float32",
+        Precision::F64 => "float64",
+    }
+}
+
+/// The float precision the fused grid kernel of `algorithm` (madgwick, mahony) runs `variant` in.
+#[pyfunction]
+fn grid_precision(algorithm: &str, variant: &str) -> PyResult<&'static str> {
+    let p = match algorithm {
+        "madgwick" => madgwick_variant(variant)?.1,
+        "mahony" => mahony_variant(variant)?,
+        _ => {
+            return Err(PyValueError::new_err(format!(
+                "algorithm '{algorithm}': no lane grid kernel (expected madgwick or mahony)"
+            )))
+        }
+    };
+    Ok(precision_name(p))
+}
+
+/// Trials checked and converted once into the lane grid kernels' layout and precision, reusable by
+/// every `madgwick_grid`/`mahony_grid` call of that precision (a search's chunks, both filters).
+#[pyclass(name = "PreparedTrials", module = "broadbench._core", frozen)]
+struct PyPreparedTrials(grid::PreparedTrials);
+
+#[pymethods]
+impl PyPreparedTrials {
+    #[new]
+    fn new(py: Python<'_>, trials: Vec<GridTrial<'_>>, precision: &str) -> PyResult<Self> {
+        let precision = precision_from(precision)?;
+        let views = trial_views(&trials)?;
+        let prepared = py
+            .detach(|| grid::PreparedTrials::new(&views, precision))
+            .map_err(value_error)?;
+        Ok(PyPreparedTrials(prepared))
+    }
+
+    #[getter]
+    fn precision(&self) -> &'static str {
+        precision_name(self.0.precision())
+    }
+
+    fn __len__(&self) -> usize {
+        self.0.len()
+    }
+
+    fn __repr__(&self) -> String {
+        format!("PreparedTrials({} trials, {})", self.0.len(), self.precision())
+    }
+}
+
+/// A grid kernel's trials: prepared once, or the arrays (prepared for this call).
+#[derive(FromPyObject)]
+enum GridTrials<'py> {
+    Prepared(PyRef<'py, PyPreparedTrials>),
+    Arrays(Vec<GridTrial<'py>>),
+}
+
+/// Runs `kernel` on the trials in `precision` (the variant's), converting arrays for this call only.
+fn with_prepared<R: Send>(
+    py: Python<'_>,
+    trials: &GridTrials<'_>,
+    precision: Precision,
+    kernel: impl FnOnce(&grid::PreparedTrials) -> Result<R, CoreError> + Send,
+) -> PyResult<R> {
+    match trials {
+        GridTrials::Prepared(p) => {
+            if p.0.precision() != precision {
+                return Err(PyValueError::new_err(format!(
+                    "trials: prepared in {}, this variant runs in {} (prepare them with precision='{}')",
+                    precision_name(p.0.precision()),
+                    precision_name(precision),
+                    precision_name(precision)
+                )));
+            }
+            let prepared = &p.0;
+            py.detach(|| kernel(prepared)).map_err(value_error)
+        }
+        GridTrials::Arrays(arrays) => {
+            let views = trial_views(arrays)?;
+            py.detach(|| kernel(&grid::PreparedTrials::new(&views, precision)?))
+                .map_err(value_error)
+        }
+    }
+}
+
 /// Fused Madgwick grid: RMSE [total, heading, inclination] in rad, shape (len(beta), len(trials), 3).
+/// `trials`: a `PreparedTrials` of the variant's precision, or a list of trial tuples.
 #[pyfunction]
 #[pyo3(signature = (trials, beta, variant="xio", isa="auto", threads=None))]
 fn madgwick_grid<'py>(
     py: Python<'py>,
-    trials: Vec<GridTrial<'py>>,
+    trials: GridTrials<'py>,
     beta: PyReadonlyArray1<'py, f64>,
     variant: &str,
     isa: &str,
@@ -259,22 +359,23 @@ fn madgwick_grid<'py>(
 ) -> PyResult<Bound<'py, PyArray3<f64>>> {
     let (mag_ref, precision) = madgwick_variant(variant)?;
     let isa = isa_from(isa)?;
-    let views = trial_views(&trials)?;
     let betas = values(&beta, "beta")?;
-    let out = py
-        .detach(|| grid::with_threads(threads, || grid::madgwick_grid(&views, betas, mag_ref, precision, isa)))
-        .and_then(|r| r)
-        .map_err(value_error)?;
-    Ok(to_array3(py, out, betas.len(), views.len()))
+    let (out, n_t) = with_prepared(py, &trials, precision, |p| {
+        grid::with_threads(threads, || grid::madgwick_grid(p, betas, mag_ref, isa))
+            .and_then(|r| r)
+            .map(|out| (out, p.len()))
+    })?;
+    Ok(to_array3(py, out, betas.len(), n_t))
 }
 
 /// Fused Mahony grid over paired (Kp[i], Ki[i]) settings: RMSE in rad, shape (len(kp), len(trials), 3).
+/// `trials`: a `PreparedTrials` of the variant's precision, or a list of trial tuples.
 #[pyfunction]
 #[pyo3(signature = (trials, kp, ki, variant="xio", isa="auto", threads=None))]
 #[allow(clippy::too_many_arguments)]
 fn mahony_grid<'py>(
     py: Python<'py>,
-    trials: Vec<GridTrial<'py>>,
+    trials: GridTrials<'py>,
     kp: PyReadonlyArray1<'py, f64>,
     ki: PyReadonlyArray1<'py, f64>,
     variant: &str,
@@ -283,7 +384,6 @@ fn mahony_grid<'py>(
 ) -> PyResult<Bound<'py, PyArray3<f64>>> {
     let precision = mahony_variant(variant)?;
     let isa = isa_from(isa)?;
-    let views = trial_views(&trials)?;
     let (kp, ki) = (values(&kp, "Kp")?, values(&ki, "Ki")?);
     if kp.len() != ki.len() {
         return Err(PyValueError::new_err(format!(
@@ -293,11 +393,12 @@ fn mahony_grid<'py>(
         )));
     }
     let gains: Vec<(f64, f64)> = kp.iter().copied().zip(ki.iter().copied()).collect();
-    let out = py
-        .detach(|| grid::with_threads(threads, || grid::mahony_grid(&views, &gains, precision, isa)))
-        .and_then(|r| r)
-        .map_err(value_error)?;
-    Ok(to_array3(py, out, gains.len(), views.len()))
+    let (out, n_t) = with_prepared(py, &trials, precision, |p| {
+        grid::with_threads(threads, || grid::mahony_grid(p, &gains, isa))
+            .and_then(|r| r)
+            .map(|out| (out, p.len()))
+    })?;
+    Ok(to_array3(py, out, gains.len(), n_t))
 }
 
 #[pymodule]
@@ -310,6 +411,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(mahony, m)?)?;
     m.add_function(wrap_pyfunction!(initial_orientation, m)?)?;
     m.add_function(wrap_pyfunction!(cpu_isa, m)?)?;
+    m.add_function(wrap_pyfunction!(grid_precision, m)?)?;
+    m.add_class::<PyPreparedTrials>()?;
     m.add_function(wrap_pyfunction!(madgwick_grid, m)?)?;
     m.add_function(wrap_pyfunction!(mahony_grid, m)?)?;
     m.add_function(wrap_pyfunction!(kalman::guo, m)?)?;

@@ -90,9 +90,28 @@ def grid_trials(trials) -> list[tuple]:
     ]
 
 
-def _run_grid(kernel, trials, *args) -> np.ndarray:
+_PREPARED: dict[tuple, tuple[tuple, _core.PreparedTrials]] = {}
+_MAX_PREPARED = 2  # ~60 bytes per sample in float32, twice that in float64
+
+
+def prepared_trials(trials, precision: str) -> _core.PreparedTrials:
+    """The trials checked and converted once into the lane kernels' layout in ``precision``
+    (``_core.grid_precision``), reused by every later grid over the same trial objects: a search's
+    chunks and both x-io filters of that precision. Trials are frozen, so their identity is the key
+    (the cache holds them, so no identity is reused while cached)."""
+    key = (precision, *map(id, trials))
+    hit = _PREPARED.get(key)
+    if hit is None:
+        hit = (tuple(trials), _core.PreparedTrials(grid_trials(trials), precision))
+        if len(_PREPARED) >= _MAX_PREPARED:
+            _PREPARED.pop(next(iter(_PREPARED)))
+        _PREPARED[key] = hit
+    return hit[1]
+
+
+def _run_grid(kernel, trials, precision: str, *args) -> np.ndarray:
     try:
-        return kernel(grid_trials(trials), *args)
+        return kernel(prepared_trials(trials, precision), *args)
     except ValueError:
         # The kernel does not know trial names: find the bad trial for a one-line DataError.
         for t in trials:
@@ -116,14 +135,17 @@ def madgwick_grid(
     trials, variant: str, settings: list[dict], isa: str = "auto", threads: int | None = None
 ) -> np.ndarray:
     """(S, T, 3) RMSE in rad of every β on every trial; ``isa``/``threads`` for benchmarks."""
-    return _run_grid(_core.madgwick_grid, trials, _column(settings, "beta"), variant, isa, threads)
+    precision = _core.grid_precision("madgwick", variant)
+    return _run_grid(_core.madgwick_grid, trials, precision, _column(settings, "beta"), variant, isa, threads)
 
 
 def mahony_grid(
     trials, variant: str, settings: list[dict], isa: str = "auto", threads: int | None = None
 ) -> np.ndarray:
     """(S, T, 3) RMSE in rad of every (Kp, Ki) on every trial; ``isa``/``threads`` for benchmarks."""
-    return _run_grid(_core.mahony_grid, trials, _column(settings, "Kp"), _column(settings, "Ki"), variant, isa, threads)
+    precision = _core.grid_precision("mahony", variant)
+    kp, ki = _column(settings, "Kp"), _column(settings, "Ki")
+    return _run_grid(_core.mahony_grid, trials, precision, kp, ki, variant, isa, threads)
 
 
 _VERSION = f"rust-{_core.__version__}"

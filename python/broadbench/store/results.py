@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import os
 import sqlite3
@@ -54,6 +55,14 @@ CREATE TABLE IF NOT EXISTS groups (
 );
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 """
+
+
+# put_block's column order: the runtime (4th value column) goes before the status.
+_INSERT_BLOCK = (
+    "INSERT OR REPLACE INTO results (algorithm, variant, version, params, trial, file_hash, total_rmse_deg,"
+    " heading_rmse_deg, inclination_rmse_deg, runtime_s, status, reason, created_at)"
+    " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
+)
 
 
 def canonical_params(values: dict[str, float]) -> str:
@@ -187,23 +196,35 @@ class ResultsStore:
     ) -> int:
         """Writes settings x (trial name, file hash) cells, row-major, in one transaction: what
         :meth:`put` does for a whole chunk, without building a :class:`Cell` per cell."""
-        n = len(settings) * len(trials)
+        n_s, n_t = len(settings), len(trials)
         values = np.column_stack(
-            [np.asarray(rmse_deg, dtype=float).reshape(n, 3), np.asarray(runtime_s, dtype=float).reshape(n)]
-        ).astype(object)
-        values[~np.isfinite(values.astype(float))] = None
+            [np.asarray(rmse_deg, dtype=float).reshape(-1, 3), np.asarray(runtime_s, dtype=float).reshape(-1)]
+        )
+        # SQLite stores a bound NaN as NULL, so non-finite values need no per-cell test in Python.
+        values[~np.isfinite(values)] = np.nan
         keys = [canonical_params(s) for s in settings]
+        # Rows in primary-key order: SQLite then appends to the same B-tree pages (~25 % less work).
+        by_key = sorted(range(n_s), key=keys.__getitem__)
+        by_trial = sorted(range(n_t), key=lambda j: tuple(trials[j]))
+        cells = [i * n_t + j for i in by_key for j in by_trial]
         now = time.time()
-        pairs = ((k, t) for k in keys for t in trials)
-        rows = [
-            (algorithm, variant, version, k, t[0], t[1], v[0], v[1], v[2], st, rs, v[3], now)
-            for (k, t), v, st, rs in zip(pairs, values.tolist(), status, reason)
-        ]
-        if rows:
+        rows = zip(
+            itertools.repeat(algorithm),
+            itertools.repeat(variant),
+            itertools.repeat(version),
+            (keys[c // n_t] for c in cells),
+            (trials[c % n_t][0] for c in cells),
+            (trials[c % n_t][1] for c in cells),
+            *values[cells].T.tolist(),
+            (status[c] for c in cells),
+            (reason[c] for c in cells),
+            itertools.repeat(now),
+        )
+        if cells:
             db = self._conn()
             with _transaction(db):
-                db.executemany(f"INSERT OR REPLACE INTO results VALUES ({','.join('?' * len(COLUMNS))})", rows)
-        return len(rows)
+                db.executemany(_INSERT_BLOCK, rows)
+        return len(cells)
 
     def record_dataset(
         self, trials: Sequence, groups: Sequence[Group] = (), n_trials_total: int = N_TRIALS_TOTAL

@@ -6,6 +6,8 @@
 //! `e = 2·atan2(√(x²+y²+z²), |w|)`, `e_h = 2·atan2(|z|, |w|)`, `e_i = 2·atan2(√(x²+y²), √(w²+z²))`.
 //! The ratios make normalisation of either quaternion unnecessary, and `w = 0` gives `e_h = π`.
 
+pub mod lane;
+
 use crate::error::CoreError;
 use crate::quat::{conj, mul, Quat};
 
