@@ -52,7 +52,7 @@ def summary_of(grid: GridResult, n_total: int = 39) -> dict:
     itop = np.array([grid.rmse_deg[per_trial_best[t], t] for t in range(len(grid.trial_names))])
 
     def block(values):
-        return dict(zip(keys, map(float, values)))
+        return dict(zip(keys, map(float, values), strict=True))
 
     groups = {}
     for g, members in GROUPS.items():
@@ -110,7 +110,7 @@ def synthetic_results():
     return [AlgorithmResult(summary_of(g), g) for g in (one, two, none)]
 
 
-STORE_TRIALS = "02,07,25"  # slow, fast, disturbed: every Figure 4 class, three groups of Figure 9
+STORE_TRIALS = "02,16,32"  # slow, fast, disturbed: every Figure 4 class, three groups of Figure 9 (in tests/data/broad)
 
 
 STORE_SEARCHES = (

@@ -1,4 +1,6 @@
 # Type stubs for the Rust extension module (crates/py). tests/test_stubs.py checks them against it.
+from typing import final
+
 import numpy as np
 import numpy.typing as npt
 
@@ -78,6 +80,7 @@ def initial_orientation(acc: tuple[float, float, float], mag: tuple[float, float
 def cpu_isa() -> str: ...
 def grid_precision(algorithm: str, variant: str) -> str: ...
 
+@final
 class PreparedTrials:
     """Trials checked and converted once for the lane grid kernels (``"float32"`` or ``"float64"``)."""
 

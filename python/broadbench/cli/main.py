@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from typing import Any
 
 import click
 import typer
@@ -16,10 +17,12 @@ from broadbench.cli import (
     eval_cmd,
     prep_cmd,
     quality_cmd,
+    rank_cmd,
     report_cmd,
     results_cmd,
     search_cmd,
 )
+from broadbench.cli.options import error_line
 from broadbench.cli.output import err_console
 from broadbench.errors import BroadbenchError
 
@@ -33,7 +36,7 @@ app = typer.Typer(
 _state = {"debug": False}
 # Usage errors (unknown command or option, bad value): click's own, and the copy of click that typer ≥ 0.22
 # vendors, whose exceptions derive from typer.TyperException instead.
-_USAGE_ERRORS: tuple[type[Exception], ...] = (click.ClickException,) + (
+_USAGE_ERRORS: tuple[type[Any], ...] = (click.ClickException,) + (
     (typer.TyperException,) if hasattr(typer, "TyperException") else ()
 )
 
@@ -61,6 +64,7 @@ algorithms_cmd.register(app)
 search_cmd.register(app)
 results_cmd.register(app)
 compare_cmd.register(app)
+rank_cmd.register(app)
 report_cmd.register(app)
 quality_cmd.register()
 app.add_typer(prep_cmd.app, name="prep")
@@ -76,7 +80,7 @@ def run(argv: list[str] | None = None) -> int:
     except BroadbenchError as e:
         if _state["debug"]:
             raise
-        err_console.print(Text.assemble(("error:", "red"), " ", e.one_line()), highlight=False)
+        err_console.print(Text.assemble(("error:", "red"), " ", error_line(e)), highlight=False)
         return 2
     except typer.Exit as e:
         return e.exit_code

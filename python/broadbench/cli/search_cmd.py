@@ -10,10 +10,11 @@ import typer
 from broadbench import trials_note
 from broadbench.cli.options import DataOpt, JsonOpt, TrialsOpt, VariantOpt
 from broadbench.cli.output import console, err_console, print_json, print_table
+from broadbench.cli.progress import progress_bar
 from broadbench.data import Dataset
 from broadbench.metrics import METRICS, Metric
 from broadbench.search import SearchSummary, search
-from broadbench.search.leaderboard import Leaderboard, leaderboard
+from broadbench.search.leaderboard import INCLUDE_SLOW_COMMAND, Leaderboard, leaderboard
 from broadbench.search.summary import N_BOOTSTRAP
 from broadbench.store import DEFAULT_STORE, ResultsStore
 
@@ -23,7 +24,8 @@ GridOpt = Annotated[
     typer.Option(
         "--grid",
         "-g",
-        help="NAME=START:STOP:STEP, NAME=V1,V2,... or NAME=log:START:STOP:N (repeatable; default: the algorithm's grid)",
+        help="NAME=START:STOP:STEP, NAME=V1,V2,... or NAME=log:START:STOP:N "
+        "(repeatable; default: the algorithm's grid)",
     ),
 ]
 JobsOpt = Annotated[
@@ -47,7 +49,7 @@ def selection(data, trials, store: Path, jobs: int, scheduler: str | None, json:
         "store": ResultsStore(store),
         "jobs": jobs,
         "scheduler": scheduler,
-        "progress": not json and err_console.is_terminal,
+        "progress": progress_bar if not json and err_console.is_terminal else None,
         "groups": ds.groups,
         "n_trials_total": ds.n_total,
     }
@@ -104,12 +106,16 @@ def leaderboard_(
         ),
     ] = None,
     all_variants: Annotated[bool, typer.Option("--all-variants", help="every variant of each algorithm")] = False,
-    search_slow: Annotated[
+    include_slow: Annotated[
         bool,
         typer.Option(
-            "--search-slow",
-            help="also search slow (pure-Python) algorithms; by default they are scored at their default parameters",
+            "--include-slow",
+            help="also run the slow (pure-Python) adapters, at their default parameters (minutes more)",
         ),
+    ] = False,
+    search_slow: Annotated[
+        bool,
+        typer.Option("--search-slow", help="also run the slow adapters and search their parameters (much longer)"),
     ] = False,
     budget: Annotated[
         int,
@@ -134,6 +140,7 @@ def leaderboard_(
         algorithms,
         all_variants=all_variants,
         budget=budget,
+        include_slow=include_slow,
         search_slow=search_slow,
         seed=seed,
         n_bootstrap=bootstrap,
@@ -339,3 +346,7 @@ def print_leaderboard(board: Leaderboard) -> None:
         grows,
         caption=f"{trials_note(first.n_trials, first.n_trials_total)}",
     )
+    if board.not_run:
+        console.print(
+            f"not run (slow pure-Python adapters): {', '.join(board.not_run)} — `{INCLUDE_SLOW_COMMAND}` adds them"
+        )

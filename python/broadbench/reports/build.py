@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
@@ -19,10 +20,12 @@ from matplotlib.figure import Figure
 from broadbench import __version__, trials_note
 from broadbench.errors import BroadbenchError, DataError, SelectionError
 from broadbench.reports import figures as F
+from broadbench.reports import ranking
 from broadbench.reports.html import FigureBlock, render_html
 from broadbench.reports.results import AlgorithmResult, _heading_meaningless, common_trial_count
 from broadbench.reports.style import Palette, figure_style
 from broadbench.reports.tables import Table, group_table, leaderboard_table, trial_table
+from broadbench.search.leaderboard import INCLUDE_SLOW_COMMAND, slow_targets
 from broadbench.search.summary import N_BOOTSTRAP
 
 FORMATS = ("pdf", "svg", "png")
@@ -139,12 +142,16 @@ def build_report_from_results(
     out_dir: str | Path,
     *,
     data=None,
-    trial_hashes: list[tuple[str, str]] = (),
+    trial_hashes: Sequence[tuple[str, str]] = (),
     command: str | None = None,
     source: str = "",
     formats: tuple[str, ...] = FORMATS,
+    seed: int = 0,
+    n_bootstrap: int = N_BOOTSTRAP,
+    not_run: Sequence[str] = (),
 ) -> Report:
-    """Writes figures (``figures/``), tables (``tables/``) and ``report.html`` for these results."""
+    """Writes figures (``figures/``), tables (``tables/``) and ``report.html`` for these results;
+    ``seed``/``n_bootstrap`` draw the rank distribution from the same resamples as the TAGP CI."""
     if not results:
         raise SelectionError("no results to report", hint="run `broadbench search ALGO` first")
     bad = [f for f in formats if f not in FORMATS]
@@ -168,6 +175,11 @@ def build_report_from_results(
     n, total = common_trial_count(results)
     note = trials_note(n, total)
     report = Report(out, out / "report.html", [r.label for r in results], n, total)
+    if not_run:
+        report.skipped.append(
+            f"Not run: {', '.join(not_run)} (slow pure-Python adapters, ~100× slower than the rest); "
+            f"`{INCLUDE_SLOW_COMMAND}` adds them."
+        )
     blocks: list[FigureBlock] = []
 
     def add(key: str, title: str, caption: str, fig: Figure) -> None:
@@ -230,7 +242,7 @@ def build_report_from_results(
     # they stay in the tables, and the caption names what was left out.
     tuned = [r for r in results if r.param_names]
     compared, baselines = (tuned, [r for r in results if not r.param_names]) if len(tuned) >= 2 else (results, [])
-    left_out = (
+    scale_note = (
         (
             " Left out for scale (no parameters to tune; see the leaderboard): "
             + ", ".join(f"{r.label} {r.tagp[r.primary]:.2f}°" for r in baselines)
@@ -243,16 +255,42 @@ def build_report_from_results(
         "fig10_tagp",
         "Figure 10 — TAGP of every algorithm",
         "Mean RMSE over trials at each algorithm's TAGP setting: total, and its heading and inclination parts."
-        + left_out,
+        + scale_note,
         F.figure_tagp(compared, palette),
     )
     add(
         "generalization",
         "Generalization — TAGP against cross-validated TAGP",
         "TAGP is tuned on the trials it is scored on; cross-validated TAGP tunes on the other trials "
-        "(or groups) and scores the held-out ones. Whiskers: bootstrap 95 % CI of TAGP over trials." + left_out,
+        "(or groups) and scores the held-out ones. Whiskers: bootstrap 95 % CI of TAGP over trials." + scale_note,
         F.figure_generalization(compared, palette),
     )
+    study = ranking.study_of(results, seed=seed, n_bootstrap=n_bootstrap)
+    if study is not None and study.overall is not None:
+        add(
+            "ranking_cd",
+            "Critical-difference diagram — which differences hold beyond chance",
+            "Mean rank over trials of each algorithm's total RMSE at its TAGP setting (1 = best); a bar joins "
+            f"algorithms whose pairwise differences are not significant (Wilcoxon signed-rank, Holm-corrected over "
+            f"all pairs, α = {study.overall.alpha:g}).",
+            ranking.figure_critical_difference(study.overall, palette, total),
+        )
+        if study.overall.rank_counts is not None:
+            add(
+                "ranking_distribution",
+                "Rank distribution — would the order hold on other trials?",
+                "How often each algorithm takes each rank when the trials are resampled with replacement and every "
+                "setting is re-tuned per resample (the resamples of the TAGP CI); line: 95 % rank interval.",
+                ranking.figure_rank_distribution(study.overall, palette, total),
+            )
+        if study.groups:
+            add(
+                "ranking_groups",
+                "Mean rank per trial group",
+                "Mean rank of each algorithm on the trials of each group of trials.json, at its overall TAGP "
+                "setting; † marks groups too small for any pairwise difference to reach α.",
+                ranking.figure_group_ranks(study),
+            )
     trial_names = sorted({t for r in results if r.grid is not None for t in r.grid.trial_names})
     try:
         stats, n_total = _dataset_stats(data, trial_names)
@@ -268,7 +306,13 @@ def build_report_from_results(
             )
         else:
             report.skipped.append("Figure 4: none of the reported trials is present in the dataset folder.")
-    tables = [leaderboard_table(results), group_table(results), trial_table(results)]
+    tables = [leaderboard_table(results, study.overall if study else None), group_table(results), trial_table(results)]
+    if study is not None and study.overall is not None:
+        tables.append(ranking.rank_table(study.overall, total, "Ranking statistics"))
+        if study.six_d is not None:
+            tables.append(ranking.rank_table(study.six_d, total, "Ranking statistics of the 6D variants (inclination)"))
+        if study.groups:
+            tables.append(ranking.group_rank_table(study))
     for t in tables:
         report.tables[t.stem] = []
         for suffix, render in TABLE_FORMATS.items():
@@ -330,12 +374,17 @@ def build_report(
             )
         store = ResultsStore(path)
     results = load_results(store, algorithms, seed=seed, n_bootstrap=n_bootstrap)
+    stored = {r.algorithm for r in results}
+    not_run = [] if algorithms else [name for name in slow_targets() if name not in stored]
     return build_report_from_results(
         results,
         out_dir,
         data=data,
+        not_run=not_run,
         trial_hashes=_trial_hashes(store, results),
         command=command,
         source=str(store.path),
         formats=formats,
+        seed=seed,
+        n_bootstrap=n_bootstrap,
     )

@@ -4,8 +4,10 @@ all through the store, all returning the same :class:`SearchSummary`."""
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -13,9 +15,9 @@ from broadbench.algorithms import get
 from broadbench.algorithms.spec import Algorithm
 from broadbench.data.dataset import Group
 from broadbench.errors import SelectionError
-from broadbench.evaluation import GridResult, expand_grid
-from broadbench.execution import run_grid, worker_pool
+from broadbench.execution import Progress, run_grid, worker_pool
 from broadbench.metrics import METRICS, Metric
+from broadbench.results import GridResult, expand_grid
 from broadbench.search.grid import parse_grid_item, resolve_grid, search_bounds
 from broadbench.search.summary import N_BOOTSTRAP, SearchSummary, best_common, summarize
 from broadbench.store import ResultsStore, canonical_params
@@ -41,7 +43,7 @@ class _Runner:
         self.last: GridResult | None = None
 
     def run(self, settings: list[dict[str, float]], progress: bool = True) -> GridResult:
-        options = {**self.options, "progress": self.options["progress"] and progress}
+        options = {**self.options, "progress": self.options["progress"] if progress else None}
         result = run_grid(self.trials, self.algorithm, settings, self.variant, store=self.store, **options)
         self.computed += result.computed
         for s in result.grid.settings:
@@ -59,7 +61,7 @@ class _Runner:
             list(self.seen.values()),
             self.variant,
             store=self.store,
-            **{**self.options, "progress": False},
+            **{**self.options, "progress": None},
         ).grid
 
 
@@ -72,8 +74,8 @@ def search(
     store: ResultsStore | None = None,
     jobs: int = 1,
     scheduler: str | None = None,
-    progress: bool = False,
-    groups: list[Group] = (),
+    progress: Progress | None = None,
+    groups: Sequence[Group] = (),
     n_trials_total: int | None = None,
     optimize: bool = False,
     refine: bool = False,
@@ -96,14 +98,15 @@ def search(
     objective = Metric(objective) if objective else _tune_on(algo, variant)
     if optimize and refine:
         raise SelectionError(
-            "--optimize and --refine exclude each other",
-            hint="--refine polishes a grid optimum; --optimize searches without a grid",
+            "optimize and refine exclude each other",
+            hint="refine polishes a grid optimum; optimize searches without a grid",
+            argument="refine",
         )
     if (optimize or refine) and not algo.params:
         raise SelectionError(f"algorithm '{algorithm}' has no parameters to optimise", hint="run a plain search")
     if budget is not None and budget < 1:
-        raise SelectionError(f"--budget {budget} must be at least 1")
-    options = {
+        raise SelectionError(f"budget={budget} must be at least 1", argument="budget")
+    options: dict[str, Any] = {
         "jobs": jobs,
         "scheduler": scheduler,
         "progress": progress,
@@ -116,7 +119,7 @@ def search(
     with ExitStack() as stack:
         if jobs > 1 and scheduler is None and algo.grid_kernel is None:
             # One pool for every step of the search, not one per optimiser step.
-            options["pool"] = stack.enter_context(worker_pool(jobs, trials))
+            options["pool"] = stack.enter_context(worker_pool(jobs, trials, threads=algo.releases_gil))
         if optimize:
             info.update(
                 mode="optimize", **_optimize(runner, algo, grid_items, budget or DEFAULT_BUDGET, seed, objective)
@@ -191,7 +194,7 @@ class _Box:
 
     def value(self, u) -> dict[str, float]:
         out = {}
-        for n, lo, hi, lg, x in zip(self.names, self.lo, self.hi, self.log, np.clip(u, 0, 1)):
+        for n, lo, hi, lg, x in zip(self.names, self.lo, self.hi, self.log, np.clip(u, 0, 1), strict=True):
             v = math.exp(math.log(lo) + x * (math.log(hi) - math.log(lo))) if lg else lo + x * (hi - lo)
             out[n] = float(f"{min(max(v, lo), hi):.8g}")  # 8 digits: readable keys, far below any RMSE effect
         return out
@@ -204,7 +207,7 @@ class _Box:
                 else (setting[n] - lo) / (hi - lo)
                 if hi > lo
                 else 0.0
-                for n, lo, hi, lg in zip(self.names, self.lo, self.hi, self.log)
+                for n, lo, hi, lg in zip(self.names, self.lo, self.hi, self.log, strict=True)
             ]
         )
 
@@ -215,7 +218,7 @@ def _box(algo: Algorithm, bounds: dict[str, tuple[float, float]]) -> _Box:
     return _Box(names, tuple(bounds[n][0] for n in names), tuple(bounds[n][1] for n in names), log)
 
 
-def _objective(runner: _Runner, box: _Box, metric: Metric, budget: int, trace: list):
+def _objective(runner: _Runner, box: _Box | _Fixed, metric: Metric, budget: int, trace: list):
     index = METRICS.index(metric)
 
     def f(u) -> float:
@@ -280,8 +283,8 @@ def _optimize(
         "budget": budget,
         "seed": seed,
         "n_evaluated": len(trace),
-        "bounds": {n: [lo, hi] for n, lo, hi in zip(box.names, box.lo, box.hi)},
-        "log_scaled": [n for n, lg in zip(box.names, box.log) if lg],
+        "bounds": {n: [lo, hi] for n, lo, hi in zip(box.names, box.lo, box.hi, strict=True)},
+        "log_scaled": [n for n, lg in zip(box.names, box.log, strict=True) if lg],
     }
 
 
@@ -289,7 +292,7 @@ def _refine(runner: _Runner, algo: Algorithm, grid: dict[str, list[float]], budg
     current = runner.everything()
     s, _, _ = best_common(current.rmse_deg[:, :, METRICS.index(metric)], current.ok)
     if s is None:
-        raise SelectionError("--refine found no grid setting without failures to start from")
+        raise SelectionError("refine found no grid setting without failures to start from", argument="refine")
     start = current.settings[s]
     bounds = {}
     for name, values in grid.items():
@@ -309,7 +312,7 @@ def _refine(runner: _Runner, algo: Algorithm, grid: dict[str, list[float]], budg
         "budget": budget,
         "start": start,
         "n_evaluated": len(trace),
-        "bounds": {n: [lo, hi] for n, lo, hi in zip(box.names, box.lo, box.hi)},
+        "bounds": {n: [lo, hi] for n, lo, hi in zip(box.names, box.lo, box.hi, strict=True)},
     }
 
 
