@@ -41,7 +41,7 @@ $(VENV)/.deps-dev: $(VENV)/.deps $(LOCK_DEV)
 # broadbench itself, editable, with its Rust extension built in release mode in place; rebuilt whenever
 # the Rust sources or the project metadata change.
 $(VENV)/.built: $(VENV)/.deps $(RUST_SOURCES) pyproject.toml
-	$(BIN)/pip install -q --no-deps --no-build-isolation -e .
+	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/pip install -q --no-deps --no-build-isolation -e .
 	VIRTUAL_ENV=$(abspath $(VENV)) $(BIN)/maturin develop --release --skip-install -q
 	touch $@
 
@@ -66,7 +66,7 @@ test-latest:
 # An abi3 wheel (CPython ≥ 3.10) and an sdist in dist/.
 wheel: $(VENV)/.deps-dev
 	rm -rf dist
-	VIRTUAL_ENV=$(abspath $(VENV)) $(BIN)/maturin build --release --sdist -q -o dist
+	PATH="$(abspath $(BIN)):$$PATH" VIRTUAL_ENV=$(abspath $(VENV)) $(BIN)/maturin build --release --sdist -q -o dist
 
 # The wheel installed into a fresh venv outside the source tree and used as a user would.
 test-wheel: wheel

@@ -139,18 +139,12 @@ def test_the_demo_leaderboard_of_every_builtin(dataset):
     names = builtin_algorithms()
     assert {"madgwick", "mahony", "guo", "lig", "strapdown", "triad"} <= set(names)
     assert not any(n.startswith(("vqf", "ahrs", "fusion", "riann")) for n in names)
-    # Every adapter whose library is installed (the dev extras install them all) joins the default board.
-    assert set(default_targets()) == set(names) | {
-        "vqf",
-        "vqf-basic",
-        "vqf-offline",
-        "fusion",
-        "riann",
-        "ahrs-madgwick",
-        "ahrs-mahony",
-        "ahrs-ekf",
-        "ahrs-aqua",
-    }
+    # Every adapter whose library is installed (the dev extras install them all) joins the default board;
+    # the slow pure-Python ones only when asked for.
+    fast = {"vqf", "vqf-basic", "vqf-offline", "fusion"}
+    slow = {"riann", "ahrs-madgwick", "ahrs-mahony", "ahrs-ekf", "ahrs-aqua"}
+    assert set(default_targets()) == set(names) | fast
+    assert set(default_targets(include_slow=True)) == set(names) | fast | slow
     targets = [*names, "vqf", "ahrs-madgwick"]
     board = leaderboard(dataset.trials("2"), targets, budget=4, n_bootstrap=20)
     modes = {s.algorithm: (s.search["mode"], s.n_settings) for s in board.summaries}

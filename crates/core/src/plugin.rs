@@ -199,8 +199,18 @@ impl CFilter {
     }
 }
 
+/// What [`CFilter::state`] returns: the plugin's state buffer, whether `init` has run (and what it
+/// returned), and the last estimate — everything a run carries from one sample to the next.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CState {
+    bytes: Vec<u8>,
+    started: Option<i32>,
+    q: Quat,
+}
+
 impl Filter for CFilter {
     type Params = PluginParams;
+    type State = CState;
 
     fn new(params: &PluginParams, rate: f64, q0: &Quat) -> Result<Self, CoreError> {
         check_rate(rate)?;
@@ -243,6 +253,28 @@ impl Filter for CFilter {
 
     fn quat(&self) -> Quat {
         self.q
+    }
+
+    fn state(&self) -> CState {
+        let bytes = self
+            .state
+            .iter()
+            .flat_map(|b| b.0)
+            .take(self.params.plugin.state_size)
+            .collect();
+        CState {
+            bytes,
+            started: self.started,
+            q: self.q,
+        }
+    }
+
+    fn set_state(&mut self, state: CState) {
+        for (block, chunk) in self.state.iter_mut().zip(state.bytes.chunks(16)) {
+            block.0[..chunk.len()].copy_from_slice(chunk);
+        }
+        self.started = state.started;
+        self.q = state.q;
     }
 }
 
@@ -385,11 +417,12 @@ pub fn plugin_grid(trials: &[TrialData<'_>], settings: &[PluginParams]) -> Resul
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     //! A plugin written in Rust with the C calling convention stands in for a compiled one: an
     //! x-io Madgwick (f32) through the ABI must give the built-in filter's numbers exactly.
     use super::*;
-    use crate::filters::madgwick::{self, Madgwick, MadgwickParams, MagRef, Obs};
+    use crate::filters::madgwick::{self, Madgwick, MadgwickParams, MagRef};
+    use crate::filters::Obs;
     use crate::filters::{enu_to_nwu, NWU_TO_ENU};
     use crate::grid::grid_scalar;
     use crate::quat::mul;
@@ -437,6 +470,11 @@ mod tests {
 
     fn plugin() -> Plugin {
         unsafe { Plugin::new(init, Step::F32(step), std::mem::size_of::<State>(), 1).unwrap() }
+    }
+
+    /// The x-io Madgwick through the ABI at β = 0.12, for the filter conformance list.
+    pub(crate) fn madgwick_params() -> PluginParams {
+        PluginParams::new(plugin(), &[0.12]).unwrap()
     }
 
     struct Owned {

@@ -167,4 +167,5 @@ every_filter! {
     mahony_f64: Mahony<f64> = MahonyParams { kp: 0.74, ki: 0.0012 };
     lig: Lig = LigParams::default();
     guo: Guo = GuoParams::default();
+    c_plugin: crate::plugin::CFilter = crate::plugin::tests::madgwick_params();
 }
