@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from broadbench.evaluation import GridResult, expand_grid
-from broadbench.metrics import METRICS
+from broadbench.metrics import METRICS, Metric
 
 GROUPS = {
     "all_trials": None,
@@ -44,12 +44,19 @@ def bowl_grid(
     return GridResult(algorithm, variant, settings, list(TRIALS), rmse)
 
 
-def summary_of(grid: GridResult, n_total: int = 39) -> dict:
+def summary_of(grid: GridResult, n_total: int = 39):
+    """The SearchSummary of a synthetic grid, by plain argmin (tuned on inclination for a registered 6D
+    variant, as the stored metadata would say)."""
+    from broadbench.search.summary import SearchSummary
+
+    info = info_of(grid)
+    tuned_on = info.tune_on(grid.variant) if info is not None else Metric.TOTAL
+    m = METRICS.index(tuned_on)
     mean = grid.rmse_deg.mean(axis=1)
-    best = int(np.argmin(mean[:, 0]))
+    best = int(np.argmin(mean[:, m]))
     keys = [m.key for m in METRICS]
-    per_trial_best = np.argmin(grid.rmse_deg[:, :, 0], axis=0)
-    itop = np.array([grid.rmse_deg[per_trial_best[t], t] for t in range(len(grid.trial_names))])
+    per_trial_best = np.argmin(grid.rmse_deg[:, :, m], axis=0)
+    itop = grid.rmse_deg.min(axis=0)
 
     def block(values):
         return dict(zip(keys, map(float, values)))
@@ -62,42 +69,66 @@ def summary_of(grid: GridResult, n_total: int = 39) -> dict:
                 "tagp": block(grid.rmse_deg[best, idx].mean(axis=0)),
                 "itop": block(itop[idx].mean(axis=0)),
                 "n_trials": len(idx),
+                "n_failed": 0,
             }
         else:
-            groups[g] = {"tagp": dict.fromkeys(keys), "itop": dict.fromkeys(keys), "n_trials": 0}
+            groups[g] = {"tagp": dict.fromkeys(keys), "itop": dict.fromkeys(keys), "n_trials": 0, "n_failed": 0}
     tagp = block(mean[best])
-    return {
-        "algorithm": grid.algorithm,
-        "variant": grid.variant,
-        "n_trials": len(grid.trial_names),
-        "n_trials_total": n_total,
-        "tagp": {**tagp, "params": grid.settings[best]},
-        "itop": block(itop.mean(axis=0)),
-        "objectives": {
-            m.value: {"params": grid.settings[int(np.argmin(mean[:, k]))], "value_deg": float(mean[:, k].min())}
+    tuned = tagp[tuned_on.key]
+    return SearchSummary(
+        grid.algorithm,
+        grid.variant,
+        grid.version,
+        len(grid.trial_names),
+        n_total,
+        len(grid.settings),
+        {**tagp, "params": grid.settings[best], "n_failed": 0, "tuned_on": tuned_on.value},
+        {**block(itop.mean(axis=0)), "n_failed": 0},
+        {
+            m.value: {
+                "params": grid.settings[int(np.argmin(mean[:, k]))],
+                "value_deg": float(mean[:, k].min()),
+                "n_failed": 0,
+            }
             for k, m in enumerate(METRICS)
         },
-        "groups": groups,
-        "trials": {
+        groups,
+        {
             n: {
                 "tagp": block(grid.rmse_deg[best, t]),
                 "best_params": grid.settings[per_trial_best[t]],
                 "best_total_rmse_deg": float(grid.rmse_deg[per_trial_best[t], t, 0]),
+                "status": "ok",
             }
             for t, n in enumerate(grid.trial_names)
         },
-        "cv": {
-            "loto_total_rmse_deg": tagp["total_rmse_deg"] * 1.05,
-            "logo_total_rmse_deg": tagp["total_rmse_deg"] * 1.1,
-        },
-        "ci95_total_rmse_deg": [tagp["total_rmse_deg"] * 0.8, tagp["total_rmse_deg"] * 1.25],
-    }
+        {"loto_total_rmse_deg": tuned * 1.05, "logo_total_rmse_deg": tuned * 1.1, "metric": tuned_on.value},
+        [tuned * 0.8, tuned * 1.25],
+        label=grid.algorithm if grid.variant == "default" else f"{grid.algorithm}@{grid.variant}",
+        tagp_source={"source": "stored", "run": None, "n_settings": len(grid.settings), "description": "synthetic"},
+    )
+
+
+def info_of(grid: GridResult):
+    """The metadata a store would hold for a registered algorithm (None for a made-up name)."""
+    from broadbench.algorithms import get
+    from broadbench.errors import SelectionError
+    from broadbench.store import AlgorithmInfo
+
+    try:
+        return AlgorithmInfo.of(get(grid.algorithm))
+    except SelectionError:
+        return None
+
+
+def result_of(grid: GridResult):
+    from broadbench.reports.results import AlgorithmResult
+
+    return AlgorithmResult(summary_of(grid), grid, info_of(grid))
 
 
 def synthetic_results():
     """Three algorithms: one parameter, two parameters, none."""
-    from broadbench.reports.results import AlgorithmResult
-
     one = bowl_grid("madgwick", {"beta": list(np.round(np.arange(0.01, 0.301, 0.01), 2))}, {"beta": 0.12})
     two = bowl_grid(
         "mahony",
@@ -107,7 +138,7 @@ def synthetic_results():
         seed=1,
     )
     none = bowl_grid("triad", {}, {}, scale=3.0, seed=2)
-    return [AlgorithmResult(summary_of(g), g) for g in (one, two, none)]
+    return [result_of(g) for g in (one, two, none)]
 
 
 STORE_TRIALS = "02,07,25"  # slow, fast, disturbed: every Figure 4 class, three groups of Figure 9

@@ -26,7 +26,8 @@ from broadbench.reports import AlgorithmResult
 from broadbench.reports import figures as F
 from broadbench.reports.style import OKABE_ITO, Palette
 from broadbench.reports.tables import Interval, group_table, leaderboard_table, trial_table
-from reports_support import GROUPS, bowl_grid, summary_of, synthetic_results
+from broadbench.search.summary import SearchSummary
+from reports_support import GROUPS, bowl_grid, result_of, synthetic_results
 
 REFERENCE = "reference/results_madgwick_average_rmse.json"
 
@@ -121,7 +122,7 @@ def test_parameter_axis_is_logarithmic_for_log_scale_parameters():
     vqf = get("vqf")
     assert vqf.param("tauAcc").scale == "log"
     grid = bowl_grid("vqf", {"tauAcc": [0.5, 1, 2, 4, 8]}, {"tauAcc": 2.0}, variant=vqf.default_variant)
-    ax = F.plot_parameter_curve(new_axes(), AlgorithmResult(summary_of(grid), grid), "#000000")
+    ax = F.plot_parameter_curve(new_axes(), result_of(grid), "#000000")
     assert ax.get_xscale() == "log" and "[s]" in ax.get_xlabel()
 
 
@@ -136,11 +137,11 @@ def test_group_bars_are_the_tagp_values_and_dots_the_per_trial_optima(results, p
     assert len(drawn) == len(names) * len(results)
     for j, r in enumerate(results):
         widths = [b.get_width() for b in drawn[j * len(names) : (j + 1) * len(names)]]
-        expected = [r.summary["groups"][g]["tagp"][metric.key] for g in names]
+        expected = [r.summary.groups[g]["tagp"][metric.key] for g in names]
         for w, e in zip(widths, expected):
             assert (np.isnan(w) and e is None) or w == pytest.approx(e, rel=1e-12)
     dots = [l for l in ax.get_lines() if l.get_marker() == "o"]
-    itop = [r.summary["groups"][g]["itop"][metric.key] for r in results for g in names]
+    itop = [r.summary.groups[g]["itop"][metric.key] for r in results for g in names]
     drawn_itop = [x for l in dots for x in l.get_xdata()]
     np.testing.assert_allclose(drawn_itop, [np.nan if v is None else v for v in itop], rtol=1e-12)
     labels = [t.get_text() for t in ax.get_yticklabels()]
@@ -155,11 +156,11 @@ def test_group_difference_is_a_minus_b(results):
     for k, metric in enumerate(METRICS):
         for i, g in enumerate(names):
             w = drawn[k * len(names) + i].get_width()
-            if a.summary["groups"][g]["n_trials"] == 0:
+            if a.summary.groups[g]["n_trials"] == 0:
                 assert np.isnan(w)
             else:
                 assert w == pytest.approx(
-                    a.summary["groups"][g]["tagp"][metric.key] - b.summary["groups"][g]["tagp"][metric.key], rel=1e-12
+                    a.summary.groups[g]["tagp"][metric.key] - b.summary.groups[g]["tagp"][metric.key], rel=1e-12
                 )
 
 
@@ -178,8 +179,9 @@ def test_figure_9_from_the_published_madgwick_results(data_dir, palette):
         "itop": ref["groups"]["all_trials"]["minimum_value"],
         "groups": groups,
         "trials": {},
+        "label": "madgwick",
     }
-    r = AlgorithmResult(summary, label="madgwick")
+    r = AlgorithmResult(SearchSummary.from_json(summary))
     ax = F.plot_group_errors(new_axes(), [r], Metric.TOTAL, palette)
     widths = [b.get_width() for b in bars(ax)]
     assert widths[0] == pytest.approx(4.958704334872709)  # the paper's TAGP, 4.96°
@@ -304,7 +306,7 @@ def test_leaderboard_in_every_format(results):
         assert float(row[header.index("TAGP total [°]")]) == r.tagp.total  # CSV keeps full precision
         assert float(row[header.index("ITOP total [°]")]) == r.itop.total
         assert (float(row[-2]), float(row[-1])) == r.ci95
-    assert body[-1][2] == "—"  # the algorithm without parameters
+    assert body[-1][2] == "(none)" and body[0][3] == "30 stored"  # no parameters; chosen over
 
     md = table.to_markdown().splitlines()
     lines = [l for l in md if l.startswith("|")]
@@ -329,9 +331,9 @@ def test_group_and_trial_tables_are_long_and_complete(results):
     assert r"office\_environment" in groups.to_latex()
 
     trials = trial_table(results)
-    assert len(trials.rows) == len(results[0].summary["trials"]) * len(results)
+    assert len(trials.rows) == len(results[0].summary.trials) * len(results)
     first = trials.rows[0]
-    entry = results[0].summary["trials"][first[0]]
+    entry = results[0].summary.trials[first[0]]
     assert first[2:5] == [entry["tagp"][m.key] for m in METRICS]
     assert first[-1] == f"beta={entry['best_params']['beta']:g}"
 
@@ -348,18 +350,20 @@ def test_a_summary_missing_contract_keys_is_a_one_line_error():
     from broadbench.errors import DataError
 
     with pytest.raises(DataError, match="lacks groups, trials"):
-        AlgorithmResult({"algorithm": "x", "variant": "v", "n_trials": 1, "n_trials_total": 39, "tagp": {}, "itop": {}})
+        SearchSummary.from_json(
+            {"algorithm": "x", "variant": "v", "n_trials": 1, "n_trials_total": 39, "tagp": {}, "itop": {}}
+        )
 
 
 def test_six_d_results_show_only_inclination():
     """A 6D variant's heading starts anywhere: its heading and total numbers are "—" in every table and
     absent from every figure; inclination stays, and its optimum is the one marked."""
     grid = bowl_grid("vqf", {"tauAcc": [0.5, 1, 2, 4, 8]}, {"tauAcc": 2.0}, variant="6D")
-    r = AlgorithmResult(summary_of(grid), grid)
-    assert r.six_d and r.primary is Metric.INCLINATION  # from the registry: vqf's 6D variant
+    r = result_of(grid)
+    assert r.six_d and r.primary is Metric.INCLINATION  # from the metadata: vqf's 6D variant
     assert np.isnan(r.tagp.total) and np.isnan(r.tagp.heading) and r.tagp.inclination > 0
     row = leaderboard_table([r]).rows[0]
-    assert [np.isnan(v) for v in row[3:9]] == [True, True, False, True, False, False]  # CV: of the tuned summary
+    assert [np.isnan(v) for v in row[4:10]] == [True, True, False, True, False, False]  # CV: of the tuned summary
     assert "6D (no magnetometer)" in leaderboard_table([r]).note
 
     ax = F.plot_parameter_curve(new_axes(), r, "#000000")
@@ -378,7 +382,7 @@ def test_figure_8_is_drawn_against_the_parameters_the_search_varied():
     grid = bowl_grid(
         "vqf", {"tauAcc": [0.5, 1, 2, 4, 8], "tauMag": [9.0]}, {"tauAcc": 2.0, "tauMag": 9.0}, variant="9D"
     )
-    r = AlgorithmResult(summary_of(grid), grid)
+    r = result_of(grid)
     assert r.param_names == ["tauAcc"]  # tauMag stayed at 9 s
     ax = F.plot_parameter_curve(new_axes(), r, "#000000")
     assert "tau" in ax.get_xlabel() and "Acc" in ax.get_xlabel()
@@ -414,7 +418,7 @@ def test_three_parameters_give_one_profile_panel_each():
         {"sigma_gyr": 0.01, "sigma_acc": 0.1, "sigma_mag": 0.1},
         variant="9D",
     )
-    r = AlgorithmResult(summary_of(grid), grid)
+    r = result_of(grid)
     mean = grid.rmse_deg.mean(axis=1)
     ax = F.plot_parameter_profile(new_axes(), r, "sigma_mag", "#000000")
     total = [l for l in ax.get_lines() if l.get_label() == "total"][0]
@@ -431,7 +435,7 @@ def test_parameter_map_of_scattered_settings_colours_each_point():
     rng = np.random.default_rng(3)
     settings = [{"Kp": float(a), "Ki": float(b)} for a, b in zip(rng.uniform(0.1, 2, 25), rng.uniform(0, 0.004, 25))]
     grid = bowl_grid("mahony", settings, {"Kp": 0.7, "Ki": 0.0012})
-    r = AlgorithmResult(summary_of(grid), grid)
+    r = result_of(grid)
     ax = F.plot_parameter_map(new_axes(), r)
     points = ax.collections[0]
     np.testing.assert_allclose(points.get_offsets(), [[s["Kp"], s["Ki"]] for s in settings])

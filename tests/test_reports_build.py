@@ -235,13 +235,13 @@ def test_plot_trial_of_the_issue_matches_the_published_rmse(tmp_path, capsys, da
 
 def test_figure_9_shows_the_four_best_and_compares_the_best_two(tmp_path):
     from broadbench.reports import AlgorithmResult, build_report_from_results
-    from reports_support import bowl_grid, summary_of, synthetic_results
+    from reports_support import bowl_grid, result_of, synthetic_results
 
     extra = [
         bowl_grid(f"plugin{k}", {"gain": [0.5, 1.0, 2.0]}, {"gain": 1.0}, scale=s, seed=5 + k)
         for k, s in enumerate((0.2, 5.0))
     ]
-    results = synthetic_results() + [AlgorithmResult(summary_of(g), g) for g in extra]
+    results = synthetic_results() + [result_of(g) for g in extra]
     ranked = sorted(results, key=lambda r: r.tagp.total)
     report = build_report_from_results(results, tmp_path / "r", formats=("svg",))
     html = report.html.read_text(encoding="utf-8")

@@ -324,6 +324,10 @@ def test_results_cli_list_show_export(tmp_path, capsys):
             "n_trials": 2,
             "n_rows": 4,
             "n_failed": 0,
+            "label": "offset",
+            "kind": "plugin",  # defined in a test module, not in broadbench
+            "dims": "9D",
+            "recorded": True,
         }
     ]
     assert run(["results", "show", "offset", "--store", db, "--json", "--bootstrap", "10"]) == 0

@@ -10,8 +10,9 @@ import typer
 from broadbench import trials_note
 from broadbench.cli.options import DataOpt, JsonOpt, TrialsOpt, parse_params
 from broadbench.cli.output import print_json, print_table
-from broadbench.cli.search_cmd import JobsOpt, SchedulerOpt, StoreOpt, format_setting, selection
+from broadbench.cli.search_cmd import JobsOpt, SchedulerOpt, StoreOpt, selection
 from broadbench.metrics import Metric
+from broadbench.search import format_setting
 from broadbench.search.compare import Comparison, compare, side
 from broadbench.search.leaderboard import parse_target
 from broadbench.store import DEFAULT_STORE
@@ -30,6 +31,10 @@ def compare_(
     param_b: Annotated[
         list[str] | None, typer.Option("--param-b", help="B's setting NAME=VALUE (default: its TAGP)")
     ] = None,
+    run_a: Annotated[
+        int | None, typer.Option("--run-a", help="A's TAGP over this stored search run (`broadbench results runs`)")
+    ] = None,
+    run_b: Annotated[int | None, typer.Option("--run-b", help="B's TAGP over this stored search run")] = None,
     metric: Annotated[Metric, typer.Option("--metric", help="which RMSE to compare")] = Metric.TOTAL,
     store: StoreOpt = Path(DEFAULT_STORE),
     jobs: JobsOpt = 1,
@@ -38,11 +43,15 @@ def compare_(
     trials: TrialsOpt = None,
     json: JsonOpt = False,
 ) -> None:
-    """A against B on the same trials, each at its TAGP setting (default grid) or at a given setting."""
+    """A against B on the same trials, each at its TAGP setting or at a given setting.
+
+    The TAGP setting is the best of every setting stored for the algorithm on the selected trials (what
+    the leaderboard and `results show` name), or of one search run (--run-a/--run-b); when the store holds
+    none, the algorithm is searched first as `broadbench search` would, and the caption says so."""
     selected, options = selection(data, trials, store, jobs, scheduler, json)
     sides = [
-        side(selected, *parse_target(t), parse_params(p) if p else None, **options)
-        for t, p in ((a, param_a), (b, param_b))
+        side(selected, *parse_target(t), parse_params(p) if p else None, run=r, **options)
+        for t, p, r in ((a, param_a, run_a), (b, param_b, run_b))
     ]
     result = compare(*sides, options["groups"], metric)
     if json:
@@ -72,11 +81,12 @@ def print_comparison(c: Comparison) -> None:
 
     rows = [row(g, d) for g, d in c.groups.items() if g != "all_trials"]
     print_table(
-        f"A = {c.a.label} ({format_setting(c.a.params)}, {c.a.how}) vs B = {c.b.label} ({format_setting(c.b.params)}, "
-        f"{c.b.how}): {c.metric.value} RMSE",
+        f"A = {c.a.label} ({format_setting(c.a.params)}) vs B = {c.b.label} ({format_setting(c.b.params)}): "
+        f"{c.metric.value} RMSE",
         cols,
         rows,
         footer_rows=[row("all selected trials", c.overall)],
         caption="paired per trial, negative = A better; "
-        f"{trials_note(c.overall['n_trials'] + c.overall['n_failed'], c.n_trials_total)}",
+        f"{trials_note(c.overall['n_trials'] + c.overall['n_failed'], c.n_trials_total)}; "
+        f"A's setting: {c.a.source}; B's setting: {c.b.source}",
     )

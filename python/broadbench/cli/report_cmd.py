@@ -92,7 +92,8 @@ def plot_trial_cmd(
 ) -> None:
     """e(t), e_h(t) and e_i(t) of one algorithm setting on one trial, motion phases shaded."""
     from broadbench.data import Dataset
-    from broadbench.reports.trial import plot_trial, tagp_setting
+    from broadbench.reports.trial import plot_trial
+    from broadbench.search import tagp_setting
     from broadbench.store import ResultsStore
 
     ds = Dataset.open(data)
@@ -110,7 +111,9 @@ def plot_trial_cmd(
     if store is not None:
         if not store.is_file():
             raise SelectionError("results store not found", where=str(store), hint="give the --store of a search")
-        params = {**tagp_setting(ResultsStore(store), algorithm, variant), **params}
+        # The setting every verb names (all stored settings on all stored trials); only the setting, no CI.
+        choice = tagp_setting(ResultsStore(store), algorithm, variant, search_missing=False, n_bootstrap=0)
+        params = {**(choice.params or {}), **params}
     result = plot_trial(selected[0], algorithm, variant, params, output)
     if json:
         print_json(result.to_json())

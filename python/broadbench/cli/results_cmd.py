@@ -35,8 +35,45 @@ def list_(store: StoreOpt = Path(DEFAULT_STORE), json: JsonOpt = False) -> None:
         return
     print_table(
         f"Results in {store}",
-        ["algorithm", "variant", "version", "settings", "trials", "rows", "failed"],
-        [[e.algorithm, e.variant, e.version, e.n_settings, e.n_trials, e.n_rows, e.n_failed] for e in entries],
+        ["algorithm", "variant", "dims", "kind", "version", "settings", "trials", "rows", "failed"],
+        [
+            [e.label, e.variant, e.dims, e.kind, e.version, e.n_settings, e.n_trials, e.n_rows, e.n_failed]
+            for e in entries
+        ],
+        caption="from the metadata stored with the results"
+        + ("" if all(e.recorded for e in entries) else "; kind 'plugin', dims '9D': not recorded, inferred"),
+    )
+
+
+@app.command("runs")
+def runs(
+    algorithm: Annotated[str | None, typer.Argument(help="only this algorithm's runs")] = None,
+    store: StoreOpt = Path(DEFAULT_STORE),
+    json: JsonOpt = False,
+) -> None:
+    """Stored search runs, by id: name one with `results show --run ID` or `compare --run-a ID`."""
+    stored = _open(store).runs(algorithm)
+    if json:
+        print_json(
+            [
+                {
+                    "id": r.id,
+                    "algorithm": r.algorithm,
+                    "variant": r.variant,
+                    "version": r.version,
+                    "mode": r.mode,
+                    "n_settings": len(r.settings),
+                    "trials": [name for name, _ in r.trials],
+                    "created_at": r.created_at,
+                }
+                for r in stored
+            ]
+        )
+        return
+    print_table(
+        f"Search runs in {store}",
+        ["run", "algorithm", "variant", "version", "mode", "settings", "trials"],
+        [[r.id, r.algorithm, r.variant, r.version, r.mode, len(r.settings), len(r.trials)] for r in stored],
     )
 
 
@@ -45,14 +82,20 @@ def show(
     algorithm: Annotated[str, typer.Argument(help="stored algorithm")],
     variant: VariantOpt = None,
     version: Annotated[str | None, typer.Option("--version", help="algorithm version (default: current)")] = None,
+    run: Annotated[
+        int | None, typer.Option("--run", help="only the settings of this search run (`broadbench results runs`)")
+    ] = None,
     per_trial: Annotated[bool, typer.Option("--per-trial", help="also print the per-trial table")] = False,
     seed: SeedOpt = 0,
     bootstrap: BootstrapOpt = N_BOOTSTRAP,
     store: StoreOpt = Path(DEFAULT_STORE),
     json: JsonOpt = False,
 ) -> None:
-    """The search summary (TAGP, ITOP, groups, CV, CI) of everything stored for one algorithm variant."""
-    summary = summary_from_store(_open(store), algorithm, variant, version=version, n_bootstrap=bootstrap, seed=seed)
+    """The search summary (TAGP, ITOP, groups, CV, CI) over every setting stored for one algorithm variant on
+    all its stored trials (the leaderboard's and compare's definition), or over one search run."""
+    summary = summary_from_store(
+        _open(store), algorithm, variant, version=version, run=run, n_bootstrap=bootstrap, seed=seed
+    )
     print_search(summary, per_trial, json)
 
 

@@ -12,7 +12,7 @@ from broadbench.cli.options import DataOpt, JsonOpt, TrialsOpt, VariantOpt
 from broadbench.cli.output import console, err_console, print_json, print_table
 from broadbench.data import Dataset
 from broadbench.metrics import METRICS, Metric
-from broadbench.search import SearchSummary, search
+from broadbench.search import SearchSummary, format_setting, search
 from broadbench.search.leaderboard import Leaderboard, leaderboard
 from broadbench.search.summary import N_BOOTSTRAP
 from broadbench.store import DEFAULT_STORE, ResultsStore
@@ -146,17 +146,7 @@ def leaderboard_(
 
 
 def _label(s: SearchSummary) -> str:
-    from broadbench.algorithms import get
-
-    label = s.algorithm if len(get(s.algorithm).variants) == 1 else f"{s.algorithm}@{s.variant}"
-    return label + ("*" if s.search.get("heading_meaningful") is False else "")
-
-
-def format_setting(p: dict | None) -> str:
-    """``{"Kp": 0.72, "Ki": 0.0013}`` → ``Kp=0.72, Ki=0.0013``; no parameters → ``(none)``."""
-    if p is None:
-        return "—"
-    return ", ".join(f"{k}={v:g}" for k, v in p.items()) or "(none)"
+    return s.label + ("*" if s.six_d else "")
 
 
 def _nan(v):
@@ -168,10 +158,10 @@ def _three(d: dict) -> list[float]:
 
 
 def _caption(s: SearchSummary) -> str:
-    text = f"mean over {trials_note(s.n_trials, s.n_trials_total)}; {s.n_settings} settings ({s.search.get('mode')})"
+    text = f"mean over {trials_note(s.n_trials, s.n_trials_total)}; TAGP setting: {s.tagp_source['description']}"
     if s.failures:
         text += f"; {len(s.failures)} setting×trial cells FAILED and are left out (n_failed columns, --json 'failures')"
-    if s.search.get("heading_meaningful") is False:
+    if s.six_d:
         text += "; 6D: heading and total start from an arbitrary heading, read the inclination numbers"
     return text
 
@@ -222,8 +212,7 @@ def print_summary(s: SearchSummary) -> None:
     )
     lo, hi = s.ci95_total_rmse_deg
     rows.append(["TAGP 95% bootstrap CI", f"[{_nan(lo):.3f}, {_nan(hi):.3f}]", "", "", "", ""])
-    name = s.algorithm if s.variant == "default" else f"{s.algorithm} ({s.variant})"
-    print_table(f"{name}: TAGP and ITOP, RMSE [°]", cols, rows, caption=_caption(s))
+    print_table(f"{s.label}: TAGP and ITOP, RMSE [°]", cols, rows, caption=_caption(s))
 
 
 def print_groups(s: SearchSummary) -> None:
@@ -271,9 +260,9 @@ def print_trials(s: SearchSummary) -> None:
 
 def _group_cell(g: dict, s: SearchSummary) -> str:
     """TAGP (ITOP) of the total, or of the inclination for a 6D entry."""
-    key = "total_rmse_deg" if s.tagp.get("tuned_on", "total") == "total" else "inclination_rmse_deg"
+    key = s.tuned_on.key
     text = f"{_nan(g['tagp'][key]):.2f} ({_nan(g['itop'][key]):.2f})"
-    return text if key == "total_rmse_deg" else text + " incl."
+    return text + " incl." if s.six_d else text
 
 
 def print_leaderboard(board: Leaderboard) -> None:
@@ -298,7 +287,7 @@ def print_leaderboard(board: Leaderboard) -> None:
     rows = []
     for k, s in enumerate(ranked, 1):
         lo, hi = s.ci95_total_rmse_deg
-        six_d = s.tagp.get("tuned_on", "total") != "total"
+        six_d = s.six_d
         # A 6D entry's heading and total mean nothing; its CV and CI are inclination numbers and say so.
         tagp = [float("nan"), float("nan"), _nan(s.tagp["inclination_rmse_deg"])] if six_d else _three(s.tagp)
         tag = " (incl.)" if six_d else ""
@@ -312,7 +301,7 @@ def print_leaderboard(board: Leaderboard) -> None:
                 f"{_nan(s.cv['logo_total_rmse_deg']):.3f}{tag}",
                 f"[{_nan(lo):.2f}, {_nan(hi):.2f}]{tag}",
                 format_setting(s.tagp["params"]),
-                f"{s.n_settings} ({s.search.get('mode')})",
+                f"{s.n_settings} stored ({s.search['mode']} run {s.search['run']})",
                 len(s.failures),
             ]
         )
@@ -322,9 +311,9 @@ def print_leaderboard(board: Leaderboard) -> None:
         "(6D entries, tuned on inclination, last)",
         cols,
         rows,
-        caption=f"mean over {trials_note(first.n_trials, first.n_trials_total)}; failed = setting×trial "
-        "cells that failed and are left out; (optimize): ITOP and CV over the settings the "
-        "optimiser evaluated; * 6D: only inclination is meaningful",
+        caption=f"mean over {trials_note(first.n_trials, first.n_trials_total)}; TAGP setting: the best of every "
+        "setting stored for the algorithm version on these trials (settings: how many, and this call's search); "
+        "failed = setting×trial cells that failed and are left out; * 6D: only inclination is meaningful",
     )
     gcols = ["group", "trials"] + [_label(s) for s in ranked]
     grows = []

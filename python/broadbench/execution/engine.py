@@ -17,7 +17,7 @@ from broadbench.data.dataset import Group
 from broadbench.errors import SelectionError
 from broadbench.evaluation import MISSING, OK, GridResult, expand_grid
 from broadbench.execution.worker import Chunk, ChunkResult, TrialRef, prime, run_chunk
-from broadbench.store import ResultsStore
+from broadbench.store import AlgorithmInfo, ResultsStore
 
 KERNEL_CELLS_PER_CHUNK = 8192
 """A fused-kernel chunk: ~0.8 s of kernel time on the paper's trials, so a kill loses little, while the
@@ -165,6 +165,7 @@ def run_grid(
     # Without a file, an in-memory store keeps the one code path (and dedups repeated settings).
     store = store if store is not None else ResultsStore(":memory:")
     store.record_dataset(trials, groups, n_trials_total or _total(trials))
+    store.record_algorithm(AlgorithmInfo.of(algo))  # the store describes what it holds (labels, units, 6D)
     found = store.lookup(algo.name, variant, algo.version, settings, trials)
     missing = found.status == MISSING
     n_missing = int(missing.sum())

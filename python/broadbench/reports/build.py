@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import io
 import re
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -20,9 +20,10 @@ from broadbench import __version__, trials_note
 from broadbench.errors import BroadbenchError, DataError, SelectionError
 from broadbench.reports import figures as F
 from broadbench.reports.html import FigureBlock, render_html
-from broadbench.reports.results import AlgorithmResult, _heading_meaningless, common_trial_count
+from broadbench.reports.results import AlgorithmResult, common_trial_count
 from broadbench.reports.style import Palette, figure_style
 from broadbench.reports.tables import Table, group_table, leaderboard_table, trial_table
+from broadbench.search.leaderboard import parse_target
 from broadbench.search.summary import N_BOOTSTRAP
 
 FORMATS = ("pdf", "svg", "png")
@@ -56,17 +57,6 @@ class Report:
         }
 
 
-def _display_label(algorithm: str, variant: str) -> str:
-    """``vqf@9D`` for an algorithm with several variants, else ``madgwick`` — as ``broadbench leaderboard`` labels."""
-    from broadbench.algorithms import get
-
-    try:
-        single = len(get(algorithm).variants) == 1
-    except SelectionError:  # not installed here
-        single = variant in ("default", "")
-    return algorithm if single else f"{algorithm}@{variant}"
-
-
 def safe_name(label: str) -> str:
     """A label as a file name: ``mymodule:estimate`` → ``mymodule_estimate``."""
     return re.sub(r"[^A-Za-z0-9._-]+", "_", label)
@@ -75,26 +65,23 @@ def safe_name(label: str) -> str:
 def load_results(
     store, algorithms: list[str] | None = None, *, seed: int = 0, n_bootstrap: int = N_BOOTSTRAP
 ) -> list[AlgorithmResult]:
-    """The stored grid and its summary for each ``name`` or ``name@variant`` (default: everything stored);
-    ``seed`` and ``n_bootstrap`` as for ``broadbench search``, so the CI is the one it printed."""
-    from broadbench.search import summarize
+    """The stored grid, its summary and metadata for each ``name`` or ``name@variant`` (default: everything
+    stored), from the store alone; the TAGP setting as every verb chooses it
+    (:func:`broadbench.search.tagp_setting` over all stored trials). ``seed`` and ``n_bootstrap`` as for
+    ``broadbench search``, so the CI is the one it printed."""
+    from broadbench.search import tagp_setting
 
     if algorithms:
-        # ALGO@VARIANT as `broadbench search` spells it; ":" belongs to plugin names (module:function).
-        wanted = [(a.rpartition("@")[0], a.rpartition("@")[2]) if "@" in a else (a, None) for a in algorithms]
+        wanted = [parse_target(a) for a in algorithms]
     else:
         wanted = list(dict.fromkeys((e.algorithm, e.variant) for e in store.entries()))
         if not wanted:
             raise SelectionError(f"the results store {store.path} is empty", hint="run `broadbench search ALGO` first")
-    groups = store.groups() or None
     results = []
     for name, variant in wanted:
-        grid = store.load(name, variant)
-        six_d = _heading_meaningless(grid.algorithm, grid.variant)
-        # A 6D filter's total error is dominated by its arbitrary start heading: tune it on inclination.
-        tuned = replace(grid, rmse_deg=grid.rmse_deg[:, :, [2, 1, 2]], status=grid.status) if six_d else grid
-        summary = summarize(tuned, groups, seed=seed, n_bootstrap=n_bootstrap).to_json()
-        results.append(AlgorithmResult(summary, grid, label=_display_label(grid.algorithm, grid.variant), six_d=six_d))
+        choice = tagp_setting(store, name, variant, search_missing=False, seed=seed, n_bootstrap=n_bootstrap)
+        info = store.algorithm_info(choice.grid.algorithm, choice.grid.version)
+        results.append(AlgorithmResult(choice.summary, choice.grid, info))
     return results
 
 
@@ -102,7 +89,7 @@ def _trial_hashes(store, results: list[AlgorithmResult]) -> list[tuple[str, str]
     pairs = set()
     for r in results:
         names = set(r.grid.trial_names) if r.grid is not None else set()
-        version = r.summary.get("version")
+        version = r.summary.version
         pairs |= {
             (row["trial"], row["file_hash"])
             for row in store.rows(r.algorithm, r.variant)
@@ -284,8 +271,8 @@ def build_report_from_results(
         (
             "algorithms",
             "; ".join(
-                f"{r.label} (version {r.summary.get('version') or '—'}, "
-                f"{r.summary.get('n_settings', len(r.grid.settings) if r.grid else 1)} settings)"
+                f"{r.label} (version {r.summary.version or '—'}, {r.summary.n_settings} settings; TAGP setting: "
+                f"{r.summary.tagp_source.get('description', '—')})"
                 for r in results
             ),
         ),

@@ -19,7 +19,7 @@ from matplotlib.patches import Patch
 from broadbench import trials_note
 from broadbench.metrics import METRICS, Metric
 from broadbench.quality import TrialStats, runs
-from broadbench.reports.results import AlgorithmResult, common_trial_count, format_params
+from broadbench.reports.results import AlgorithmResult, common_trial_count
 from broadbench.reports.style import (
     DOUBLE_COLUMN_IN,
     HATCH,
@@ -31,6 +31,7 @@ from broadbench.reports.style import (
     Palette,
     figure_style,
 )
+from broadbench.search.summary import format_setting
 
 _METRIC_MARKER = {Metric.TOTAL: "o", Metric.HEADING: "^", Metric.INCLINATION: "s"}
 _GREEK = {
@@ -79,22 +80,11 @@ def param_symbol(name: str) -> str:
     return rf"${m[1]}_\mathrm{{{m[2]}}}$" if m else name
 
 
-def _param_spec(algorithm: str, name: str):
-    from broadbench.algorithms import get
-    from broadbench.errors import SelectionError
-
-    try:
-        return get(algorithm).param(name)
-    except SelectionError:  # results of an algorithm not installed here still plot, without unit or scale
-        return None
-
-
 def _param_axis(ax: Axes, axis: str, result: AlgorithmResult, name: str, values: np.ndarray) -> None:
     """Labels a parameter axis with symbol and unit, log-scaled where the parameter is searched in log space."""
-    spec = _param_spec(result.algorithm, name)
-    label = f"{param_symbol(name)} [{spec.unit}]" if spec is not None and spec.unit else param_symbol(name)
-    getattr(ax, f"set_{axis}label")(label)
-    if spec is not None and spec.scale == "log" and np.all(values > 0):
+    unit, scale = result.param_unit_scale(name)
+    getattr(ax, f"set_{axis}label")(f"{param_symbol(name)} [{unit}]" if unit else param_symbol(name))
+    if scale == "log" and np.all(values > 0):
         getattr(ax, f"set_{axis}scale")("log")
 
 
@@ -216,7 +206,7 @@ def _optimum_title(result: AlgorithmResult) -> str:
     else:
         params, value = result.tagp_params, result.tagp.total
         what = f"TAGP {value:.2f}°"
-    return f"{result.label} ★ {what} at {format_params({k: v for k, v in params.items() if k in shown})}"
+    return f"{result.label} ★ {what} at {format_setting({k: v for k, v in params.items() if k in shown})}"
 
 
 def plot_parameter_profile(ax: Axes, result: AlgorithmResult, name: str, color: str) -> Axes:
@@ -711,5 +701,5 @@ def figure_trial_errors(
                     bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 1},
                 )
         axes[-1].set_xlabel("time [s]")
-        axes[0].set_title(f"trial {trial.name} — {label} ({format_params(params)}); shaded: motion phases", loc="left")
+        axes[0].set_title(f"trial {trial.name} — {label} ({format_setting(params)}); shaded: motion phases", loc="left")
     return fig

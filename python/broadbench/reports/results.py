@@ -1,11 +1,11 @@
-"""What a report is drawn from: per algorithm, the search summary (issue 4's JSON contract) and,
-where the store has one, the grid of every setting × trial behind it.
+"""What a report is drawn from: per algorithm, its typed search summary
+(:class:`~broadbench.search.SearchSummary`), the grid of every setting × trial behind it and the
+algorithm's metadata as the store keeps it (:class:`~broadbench.store.AlgorithmInfo`: units and scales of
+its parameters), so a report needs the store alone.
 
-Reports only read these; nothing here runs an algorithm. For a 6D algorithm (gyroscope and
-accelerometer only; ``Algorithm.heading_meaningless``) the heading starts from an arbitrary
-direction, so its heading and total numbers read as NaN here and show as "—". Its summary is
-expected to be tuned on the inclination error instead (:func:`broadbench.reports.build.load_results`
-does so), so its TAGP setting, CV and CI are the inclination ones.
+Reports only read these; nothing here runs an algorithm. A 6D summary (tuned on inclination,
+:meth:`AlgorithmInfo.tune_on`) has a heading that starts from an arbitrary direction, so its heading and
+total numbers read as NaN here and show as "—"; its TAGP setting, CV and CI are the inclination ones.
 """
 
 from __future__ import annotations
@@ -18,56 +18,30 @@ from broadbench import N_TRIALS_TOTAL
 from broadbench.errors import DataError
 from broadbench.evaluation import GridResult
 from broadbench.metrics import METRICS, Metric, Rmse
-
-_REQUIRED = ("algorithm", "variant", "n_trials", "n_trials_total", "tagp", "itop", "groups", "trials")
+from broadbench.search.summary import SearchSummary
+from broadbench.store import AlgorithmInfo
 
 
 def _num(value) -> float:
     return float("nan") if value is None else float(value)
 
 
-def _heading_meaningless(algorithm: str, variant: str) -> bool:
-    from broadbench.algorithms import get
-    from broadbench.errors import SelectionError
-
-    try:
-        return get(algorithm).heading_meaningless(variant)
-    except SelectionError:  # not installed here: nothing says its heading is meaningless
-        return False
-
-
-def format_params(params: dict[str, float] | None) -> str:
-    """``{"beta": 0.12}`` → ``beta=0.12``; an algorithm without parameters gives ``—``."""
-    if not params:
-        return "—"
-    return ", ".join(f"{k}={v:g}" for k, v in params.items())
-
-
 @dataclass(frozen=True)
 class AlgorithmResult:
-    """One searched algorithm: its summary and, optionally, the grid behind it."""
+    """One searched algorithm: its summary and, optionally, the grid behind it and its metadata."""
 
-    summary: dict
+    summary: SearchSummary
     grid: GridResult | None = None
-    label: str = ""  # how figures and tables name it; default ``algorithm`` or ``algorithm@variant``
-    six_d: bool | None = None  # heading meaningless; default: asked of the registered algorithm
+    info: AlgorithmInfo | None = None  # parameter units and scales; None: plain axes
 
-    def __post_init__(self):
-        missing = [k for k in _REQUIRED if k not in self.summary]
-        if missing:
-            raise DataError(
-                f"search summary lacks {', '.join(missing)}",
-                where=str(self.summary.get("algorithm", "summary")),
-                hint="re-run `broadbench search` so the store holds a complete summary",
-            )
-        if not self.label:
-            variant = self.summary["variant"]
-            label = (
-                self.summary["algorithm"] if variant in ("", "default") else f"{self.summary['algorithm']}@{variant}"
-            )
-            object.__setattr__(self, "label", label)
-        if self.six_d is None:
-            object.__setattr__(self, "six_d", _heading_meaningless(self.summary["algorithm"], self.summary["variant"]))
+    @property
+    def label(self) -> str:
+        """How figures and tables name it (:meth:`AlgorithmInfo.label`, carried by the summary)."""
+        return self.summary.label
+
+    @property
+    def six_d(self) -> bool:
+        return self.summary.six_d
 
     def meaningful(self, metric: Metric) -> bool:
         return not (self.six_d and Metric(metric) is not Metric.INCLINATION)
@@ -75,40 +49,50 @@ class AlgorithmResult:
     @property
     def primary(self) -> Metric:
         """The metric its optimum is read on: total, or inclination for a 6D algorithm."""
-        return Metric.INCLINATION if self.six_d else Metric.TOTAL
+        return self.summary.tuned_on
 
     def rmse(self, block: dict | None) -> Rmse:
-        """A summary block's three RMSE keys, NaN where absent, null or meaningless."""
-        block = block or {}
-        return Rmse(*(_num(block.get(m.key)) if self.meaningful(m) else float("nan") for m in METRICS))
+        """A summary block's three RMSE keys, NaN where null (or the block is: nothing to average) or meaningless."""
+        if block is None:
+            return Rmse(*[float("nan")] * 3)
+        return Rmse(*(_num(block[m.key]) if self.meaningful(m) else float("nan") for m in METRICS))
 
     @property
     def algorithm(self) -> str:
-        return self.summary["algorithm"]
+        return self.summary.algorithm
 
     @property
     def variant(self) -> str:
-        return self.summary["variant"]
+        return self.summary.variant
 
     @property
     def n_trials(self) -> int:
-        return int(self.summary["n_trials"])
+        return self.summary.n_trials
 
     @property
     def n_trials_total(self) -> int:
-        return int(self.summary["n_trials_total"])
+        return self.summary.n_trials_total
 
     @property
     def tagp(self) -> Rmse:
-        return self.rmse(self.summary["tagp"])
+        return self.rmse(self.summary.tagp)
 
     @property
     def tagp_params(self) -> dict[str, float]:
-        return dict(self.summary["tagp"].get("params") or {})
+        """The TAGP setting; empty when every setting failed somewhere (or there are no parameters)."""
+        return dict(self.summary.tagp["params"] or {})
+
+    @property
+    def tagp_over(self) -> str:
+        """Which settings the TAGP setting was chosen over, briefly: ``30 stored`` or ``run 4 (30)``."""
+        src = self.summary.tagp_source
+        if not src:
+            return "—"
+        return f"run {src['run']} ({src['n_settings']})" if src["source"] == "run" else f"{src['n_settings']} stored"
 
     @property
     def itop(self) -> Rmse:
-        return self.rmse(self.summary["itop"])
+        return self.rmse(self.summary.itop)
 
     @property
     def param_names(self) -> list[str]:
@@ -120,38 +104,45 @@ class AlgorithmResult:
 
     def objective(self, metric: Metric) -> tuple[dict[str, float], float]:
         """The common setting optimal for one metric and its mean RMSE there."""
-        block = (self.summary.get("objectives") or {}).get(Metric(metric).value) or {}
-        value = _num(block.get("value_deg")) if self.meaningful(metric) else float("nan")
-        return dict(block.get("params") or {}), value
+        block = self.summary.objectives[Metric(metric).value]
+        value = _num(block["value_deg"]) if self.meaningful(metric) else float("nan")
+        return dict(block["params"] or {}), value
 
     def groups(self) -> dict[str, tuple[int, Rmse, Rmse]]:
         """Group name → (present trials, TAGP-setting RMSE, per-trial-optimal RMSE)."""
         return {
-            name: (int(g.get("n_trials", 0)), self.rmse(g.get("tagp")), self.rmse(g.get("itop")))
-            for name, g in self.summary["groups"].items()
+            name: (g["n_trials"], self.rmse(g["tagp"]), self.rmse(g["itop"])) for name, g in self.summary.groups.items()
         }
 
-    def trial(self, name: str) -> tuple[Rmse, float, dict[str, float]]:
-        """One trial: RMSE at the TAGP setting, its own best total RMSE and that setting."""
-        entry = self.summary["trials"].get(name) or {}
-        return (
-            self.rmse(entry.get("tagp")),
-            _num(entry.get("best_total_rmse_deg")),
-            dict(entry.get("best_params") or {}),
-        )
+    @property
+    def trial_names(self) -> list[str]:
+        return list(self.summary.trials)
+
+    def trial(self, name: str) -> tuple[Rmse, float, dict[str, float] | None]:
+        """One trial: RMSE at the TAGP setting, its own best total RMSE and that setting (None: a trial
+        this algorithm was not scored on, or failed everywhere)."""
+        entry = self.summary.trials.get(name)
+        if entry is None:
+            return self.rmse(None), float("nan"), None
+        return self.rmse(entry["tagp"]), _num(entry["best_total_rmse_deg"]), entry["best_params"]
 
     @property
     def cv_loto(self) -> float:
-        return _num((self.summary.get("cv") or {}).get("loto_total_rmse_deg"))
+        return _num(self.summary.cv["loto_total_rmse_deg"])
 
     @property
     def cv_logo(self) -> float:
-        return _num((self.summary.get("cv") or {}).get("logo_total_rmse_deg"))
+        return _num(self.summary.cv["logo_total_rmse_deg"])
 
     @property
     def ci95(self) -> tuple[float, float]:
-        ci = self.summary.get("ci95_total_rmse_deg") or [None, None]
-        return _num(ci[0]), _num(ci[1])
+        lo, hi = self.summary.ci95_total_rmse_deg
+        return _num(lo), _num(hi)
+
+    def param_unit_scale(self, name: str) -> tuple[str, str]:
+        """(unit, scale) of a parameter from the stored metadata; ("", "linear") when it says nothing."""
+        p = self.info.param(name) if self.info is not None else None
+        return (p.unit, p.scale) if p is not None else ("", "linear")
 
     def mean_curve(self) -> tuple[list[dict[str, float]], np.ndarray]:
         """Settings and the mean-over-trials RMSE (S, 3) in degrees; a setting missing on any trial is NaN."""

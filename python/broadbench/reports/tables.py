@@ -16,7 +16,8 @@ import numpy as np
 
 from broadbench import trials_note
 from broadbench.metrics import METRICS
-from broadbench.reports.results import AlgorithmResult, common_trial_count, format_params
+from broadbench.reports.results import AlgorithmResult, common_trial_count
+from broadbench.search.summary import format_setting
 
 
 @dataclass(frozen=True)
@@ -165,7 +166,8 @@ def leaderboard_table(results: list[AlgorithmResult]) -> Table:
         [
             r.algorithm,
             r.variant,
-            format_params(r.tagp_params),
+            format_setting(r.summary.tagp["params"]),
+            r.tagp_over,
             r.tagp.total,
             r.tagp.heading,
             r.tagp.inclination,
@@ -183,6 +185,7 @@ def leaderboard_table(results: list[AlgorithmResult]) -> Table:
             "algorithm",
             "variant",
             "TAGP setting",
+            "chosen over",
             "TAGP total [°]",
             "TAGP heading [°]",
             "TAGP inclination [°]",
@@ -192,7 +195,9 @@ def leaderboard_table(results: list[AlgorithmResult]) -> Table:
             "TAGP 95 % CI [°]",
         ],
         rows,
-        note=f"Mean over {trials_note(n, total)}. CV TAGP: the setting tuned on the other trials "
+        note=f"Mean over {trials_note(n, total)}. TAGP setting: the best of every setting stored for the algorithm "
+        "version on all its trials (chosen over: how many; run N: one named search run), as `broadbench "
+        "leaderboard`, `results show` and `compare` choose it. CV TAGP: the setting tuned on the other trials "
         "(LOTO: leave one trial out; LOGO: leave one group out) scored on the held-out ones. "
         "CI: percentile bootstrap over trials." + _six_d_note(results),
         stem="leaderboard",
@@ -225,10 +230,10 @@ def group_table(results: list[AlgorithmResult]) -> Table:
 def trial_table(results: list[AlgorithmResult]) -> Table:
     """Per trial and algorithm: RMSE at the TAGP setting, and the trial's own best total RMSE and setting."""
     rows = []
-    for t in results[0].summary["trials"]:
+    for t in results[0].trial_names:
         for r in results:
             tagp, best, setting = r.trial(t)
-            rows.append([t, r.label] + [tagp[m] for m in METRICS] + [best, format_params(setting)])
+            rows.append([t, r.label] + [tagp[m] for m in METRICS] + [best, format_setting(setting)])
     n, total = common_trial_count(results)
     return Table(
         "Per trial: RMSE at the TAGP setting and at the trial's own best setting",

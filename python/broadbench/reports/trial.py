@@ -10,9 +10,10 @@ from pathlib import Path
 
 from broadbench.errors import DataError, SelectionError
 from broadbench.metrics import Rmse, error_angles, trial_rmse
-from broadbench.reports.build import FORMATS, _display_label, safe_name
+from broadbench.reports.build import FORMATS, safe_name
 from broadbench.reports.figures import figure_trial_errors
 from broadbench.reports.style import Palette, figure_style
+from broadbench.store import AlgorithmInfo
 
 
 @dataclass(frozen=True)
@@ -35,15 +36,6 @@ class TrialPlot:
         }
 
 
-def tagp_setting(store, algorithm: str, variant: str | None = None) -> dict[str, float]:
-    """The stored TAGP setting of one algorithm variant (its inclination optimum for a 6D variant)."""
-    from broadbench.reports.build import load_results
-
-    target = f"{algorithm}@{variant}" if variant else algorithm
-    (result,) = load_results(store, [target], n_bootstrap=0)  # only the setting is needed, not its CI
-    return result.tagp_params
-
-
 def plot_trial(
     trial,
     algorithm: str,
@@ -56,7 +48,7 @@ def plot_trial(
 
     algo = get(algorithm)
     variant, values = algo.resolve(variant, params or {})
-    label = _display_label(algorithm, variant)
+    label = AlgorithmInfo.of(algo).label(variant)
     path = Path(out) if out else Path(f"{trial.name}_{safe_name(label)}.png")
     fmt = path.suffix.lower().lstrip(".")
     if fmt not in FORMATS:

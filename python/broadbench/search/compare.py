@@ -13,8 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from broadbench.data.dataset import Group
+from broadbench.errors import SelectionError
 from broadbench.evaluation import GridResult
 from broadbench.metrics import METRICS, Metric
+from broadbench.search.tagp import TagpChoice, select_settings, tagp_setting
 
 
 @dataclass
@@ -23,6 +25,19 @@ class Side:
     params: dict[str, float]
     how: str  # "tagp" or "given"
     grid: GridResult  # one setting x trials
+    choice: TagpChoice | None = None  # where a TAGP setting comes from
+
+    @property
+    def source(self) -> str:
+        return self.choice.describe() if self.choice is not None else "given"
+
+    def to_json(self) -> dict:
+        return {
+            "label": self.label,
+            "params": self.params,
+            "setting": self.how,
+            "tagp_source": self.choice.to_json() if self.choice is not None else {"source": "given"},
+        }
 
 
 @dataclass
@@ -37,8 +52,8 @@ class Comparison:
 
     def to_json(self) -> dict:
         return {
-            "a": {"label": self.a.label, "params": self.a.params, "setting": self.a.how},
-            "b": {"label": self.b.label, "params": self.b.params, "setting": self.b.how},
+            "a": self.a.to_json(),
+            "b": self.b.to_json(),
             "metric": self.metric.value,
             "difference": "a - b (negative: a is better)",
             "n_trials_total": self.n_trials_total,
@@ -105,23 +120,32 @@ def side(
     params: dict[str, float] | None = None,
     *,
     store=None,
+    run: int | None = None,
     grid_items: list[str] | None = None,
     **options,
 ) -> Side:
-    """One side of a comparison: ``params`` as given, else the TAGP setting of a (stored) grid search."""
+    """One side of a comparison: ``params`` as given, else the TAGP setting on ``trials``
+    (:func:`~broadbench.search.tagp_setting`: every setting stored on them, or the search ``run``; a
+    search as ``broadbench search`` runs it when the store holds none, or of ``grid_items``)."""
     from broadbench.algorithms import get
     from broadbench.execution import run_grid
-    from broadbench.search.engine import search
-    from broadbench.store import ResultsStore
+    from broadbench.store import AlgorithmInfo, ResultsStore
 
+    store = store if store is not None else ResultsStore(":memory:")
+    if params is None:
+        choice = tagp_setting(
+            store, algorithm, variant, trials, run=run, grid_items=grid_items, n_bootstrap=0, **options
+        )
+        if choice.params is None:
+            raise SelectionError(
+                f"{choice.summary.label} has no setting that did not fail on some selected trial",
+                hint="compare at a given setting with --param-a/--param-b",
+            )
+        one = select_settings(choice.grid, [choice.grid.settings.index(choice.params)])
+        return Side(choice.summary.label, one.settings[0], "tagp", one, choice)
     algo = get(algorithm)
     variant, _ = algo.resolve(variant, {})
-    store = store if store is not None else ResultsStore(":memory:")
-    how = "given"
-    if params is None:
-        summary = search(trials, algorithm, variant, grid_items=grid_items, store=store, n_bootstrap=0, **options)
-        params, how = summary.tagp["params"] or {}, "tagp"
-    run = run_grid(
+    ran = run_grid(
         trials,
         algorithm,
         [params],
@@ -129,5 +153,4 @@ def side(
         store=store,
         **{k: v for k, v in options.items() if k in ("jobs", "scheduler", "groups", "n_trials_total")},
     )
-    label = algorithm if len(algo.variants) == 1 else f"{algorithm}@{variant}"
-    return Side(label, run.grid.settings[0], how, run.grid)
+    return Side(AlgorithmInfo.of(algo).label(variant), ran.grid.settings[0], "given", ran.grid)

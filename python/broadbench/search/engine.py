@@ -18,7 +18,8 @@ from broadbench.execution import run_grid, worker_pool
 from broadbench.metrics import METRICS, Metric
 from broadbench.search.grid import parse_grid_item, resolve_grid, search_bounds
 from broadbench.search.summary import N_BOOTSTRAP, SearchSummary, best_common, summarize
-from broadbench.store import ResultsStore, canonical_params
+from broadbench.search.tagp import RUN, TagpChoice, tagp_setting
+from broadbench.store import AlgorithmInfo, ResultsStore, canonical_params
 
 DEFAULT_BUDGET = 60
 """Settings an ``optimize`` run may evaluate (each on every selected trial)."""
@@ -93,7 +94,8 @@ def search(
     """
     algo = get(algorithm)
     variant, _ = algo.resolve(variant, {})
-    objective = Metric(objective) if objective else _tune_on(algo, variant)
+    meta = AlgorithmInfo.of(algo)
+    objective = Metric(objective) if objective else meta.tune_on(variant)
     if optimize and refine:
         raise SelectionError(
             "--optimize and --refine exclude each other",
@@ -110,9 +112,10 @@ def search(
         "groups": list(groups),
         "n_trials_total": n_trials_total,
     }
-    runner = _Runner(trials, algorithm, variant, store if store is not None else ResultsStore(":memory:"), options)
+    store = store if store is not None else ResultsStore(":memory:")
+    runner = _Runner(trials, algorithm, variant, store, options)
     # A 6D estimate starts from an arbitrary heading: its heading and total errors say nothing.
-    info: dict = {"objective": objective.value, "heading_meaningful": not algo.heading_meaningless(variant)}
+    info: dict = {"objective": objective.value, "heading_meaningful": not meta.heading_meaningless(variant)}
     with ExitStack() as stack:
         if jobs > 1 and scheduler is None and algo.grid_kernel is None:
             # One pool for every step of the search, not one per optimiser step.
@@ -133,19 +136,11 @@ def search(
     grid_result.n_trials_total = n_trials_total or grid_result.n_trials_total
     # Cells of the final grid that this run did not compute came from the store.
     info.update(computed=runner.computed, reused=grid_result.status.size - runner.computed)
-    return summarize(
-        grid_result,
-        list(groups) or None,
-        n_bootstrap=n_bootstrap,
-        seed=seed,
-        search=info,
-        tune_on=_tune_on(algo, variant),
-    )
-
-
-def _tune_on(algo: Algorithm | None, variant: str) -> Metric:
-    """Total, as the paper tunes; inclination for a 6D estimate, whose heading is arbitrary."""
-    return Metric.INCLINATION if algo is not None and algo.heading_meaningless(variant) else Metric.TOTAL
+    # The run is remembered, so that other verbs can name it (`--run`) instead of every stored setting.
+    info["run"] = store.record_run(algorithm, variant, algo.version, info["mode"], grid_result.settings, trials)
+    summary = summarize(grid_result, list(groups) or None, n_bootstrap=n_bootstrap, seed=seed, search=info, info=meta)
+    summary.tagp_source = TagpChoice(summary, grid_result, RUN, info["run"]).to_json()
+    return summary
 
 
 def summary_from_store(
@@ -154,23 +149,25 @@ def summary_from_store(
     variant: str | None = None,
     *,
     version: str | None = None,
+    trials: list | None = None,
+    run: int | None = None,
     n_bootstrap: int = N_BOOTSTRAP,
     seed: int = 0,
 ) -> SearchSummary:
-    """The search summary of everything stored for one algorithm variant (nothing is recomputed)."""
-    grid = store.load(algorithm, variant, version=version)
-    try:
-        algo = get(algorithm)
-    except SelectionError:  # a plugin not installed here: nothing says its heading is meaningless
-        algo = None
-    return summarize(
-        grid,
-        store.groups() or None,
+    """The search summary of what is stored for one algorithm variant, from the store alone (nothing is
+    recomputed): over every setting stored on all of ``trials`` (default: all its stored trials), or
+    over one search ``run`` — the TAGP definition of :func:`broadbench.search.tagp_setting`."""
+    return tagp_setting(
+        store,
+        algorithm,
+        variant,
+        trials,
+        run=run,
+        version=version,
+        search_missing=False,
         n_bootstrap=n_bootstrap,
         seed=seed,
-        search={"mode": "stored"},
-        tune_on=_tune_on(algo, grid.variant),
-    )
+    ).summary
 
 
 # -- continuous search ------------------------------------------------------------------------------

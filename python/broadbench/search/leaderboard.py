@@ -6,12 +6,13 @@ from dataclasses import dataclass
 
 from broadbench.algorithms import algorithm_names, get
 from broadbench.errors import SelectionError
-from broadbench.search.summary import SearchSummary
+from broadbench.search.summary import N_BOOTSTRAP, SearchSummary
+from broadbench.store import ResultsStore, kind_of
 
 
 def builtin_algorithms() -> list[str]:
     """broadbench's own algorithms (not adapters of third-party packages, not plugins)."""
-    return [name for name in algorithm_names() if _kind(get(name)) == "builtin"]
+    return [name for name in algorithm_names() if kind_of(get(name)) == "builtin"]
 
 
 def default_targets() -> list[str]:
@@ -22,16 +23,9 @@ def default_targets() -> list[str]:
     return [
         name
         for name in algorithm_names()
-        if _kind(a := get(name)) == "builtin"
-        or (_kind(a) == "adapter" and importlib.util.find_spec(a.source.split(".")[0]) is not None)
+        if kind_of(a := get(name)) == "builtin"
+        or (kind_of(a) == "adapter" and importlib.util.find_spec(a.source.split(".")[0]) is not None)
     ]
-
-
-def _kind(algo) -> str:
-    module = getattr(algo.estimator, "__module__", "") or ""
-    if algo.runs_in == "plugin" or not module.startswith("broadbench."):
-        return "plugin"
-    return "adapter" if ".adapters" in module else "builtin"
 
 
 def parse_target(target: str) -> tuple[str, str | None]:
@@ -50,9 +44,8 @@ class Leaderboard:
     def ranked(self) -> list[SearchSummary]:
         def key(s: SearchSummary):
             # 6D entries (tuned on inclination, heading arbitrary) cannot be ranked on the total: they go last.
-            six_d = s.tagp.get("tuned_on", "total") != "total"
-            v = s.tagp["inclination_rmse_deg" if six_d else "total_rmse_deg"]
-            return (six_d, s.tagp["n_failed"], float("inf") if v is None else v)
+            v = s.tagp[s.tuned_on.key]
+            return (s.six_d, s.tagp["n_failed"], float("inf") if v is None else v)
 
         return sorted(self.summaries, key=key)
 
@@ -81,14 +74,23 @@ def leaderboard(
     all_variants: bool = False,
     budget: int = BUDGET,
     search_slow: bool = False,
+    store: ResultsStore | None = None,
+    n_bootstrap: int = N_BOOTSTRAP,
+    seed: int = 0,
     **search_options,
 ) -> Leaderboard:
     """Searches each target (``ALGO`` or ``ALGO@VARIANT``; default: :func:`default_targets`) on ``trials``,
     over its default grid or with ``budget`` settings of continuous search (see :func:`uses_grid`).
     Algorithms marked slow (pure-Python filters, ~100× slower than the rest) are scored at their default
-    parameters unless ``search_slow``; each entry's ``search.mode`` says which of the three it got."""
-    from broadbench.search.engine import search
+    parameters unless ``search_slow``; each entry's ``search.mode`` says which of the three it got.
 
+    Each entry is then the summary over every setting stored for it on ``trials``
+    (:func:`~broadbench.search.tagp_setting`), so the leaderboard names the setting ``results show``,
+    ``compare`` and ``report`` name; ``search.run`` is the search this call ran."""
+    from broadbench.search.engine import search
+    from broadbench.search.tagp import tagp_setting
+
+    store = store if store is not None else ResultsStore(":memory:")
     pairs: list[tuple[str, str | None]] = []
     for target in targets or default_targets():
         name, variant = parse_target(target)
@@ -100,15 +102,14 @@ def leaderboard(
     summaries = []
     for name, variant in pairs:
         algo = get(name)
+        options = {**search_options, "store": store, "seed": seed, "n_bootstrap": 0}  # the CI comes below
         if algo.slow and algo.params and not search_slow:
-            summary = search(
-                trials, name, variant, grid_items=[f"{p.name}={p.default!r}" for p in algo.params], **search_options
-            )
-            summary.search["mode"] = "defaults"
+            ran = search(trials, name, variant, grid_items=[f"{p.name}={p.default!r}" for p in algo.params], **options)
+            ran.search["mode"] = "defaults"
         else:
             optimize = not uses_grid(algo)
-            summary = search(
-                trials, name, variant, optimize=optimize, budget=budget if optimize else None, **search_options
-            )
+            ran = search(trials, name, variant, optimize=optimize, budget=budget if optimize else None, **options)
+        summary = tagp_setting(store, name, ran.variant, trials, n_bootstrap=n_bootstrap, seed=seed).summary
+        summary.search = {**ran.search, "n_bootstrap": n_bootstrap, "seed": seed}
         summaries.append(summary)
     return Leaderboard(summaries)

@@ -27,8 +27,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from broadbench.data.dataset import Group
+from broadbench.errors import DataError
 from broadbench.evaluation import GridResult
 from broadbench.metrics import METRICS, Metric
+from broadbench.store.meta import AlgorithmInfo
 
 LOGO_CATEGORIES = ("motion", "disturbance")
 """Leave-one-group-out holds out one group of these categories at a time: in BROAD they partition
@@ -40,7 +42,12 @@ MAX_LISTED_FAILURES = 200
 
 @dataclass
 class SearchSummary:
-    """The result of a search; ``to_json()`` is the ``broadbench search --json`` contract."""
+    """The result of a search; ``to_json()`` is the ``broadbench search --json`` contract.
+
+    The blocks (``tagp``, ``itop``, ...) hold every key :func:`summarize` writes; ``label`` is how tables
+    and figures name the algorithm variant (:meth:`AlgorithmInfo.label`) and ``tagp_source`` says which
+    settings the TAGP setting was chosen over (:mod:`broadbench.search.tagp`).
+    """
 
     algorithm: str
     variant: str
@@ -57,27 +64,82 @@ class SearchSummary:
     ci95_total_rmse_deg: list
     failures: list = field(default_factory=list)
     search: dict = field(default_factory=dict)
+    label: str = ""
+    tagp_source: dict = field(default_factory=dict)
+
+    @property
+    def tuned_on(self) -> Metric:
+        """Total, or inclination for a 6D variant (whose heading and total mean nothing)."""
+        return Metric(self.tagp["tuned_on"])
+
+    @property
+    def six_d(self) -> bool:
+        return self.tuned_on is not Metric.TOTAL
 
     def to_json(self) -> dict:
         return {
             "algorithm": self.algorithm,
             "variant": self.variant,
             "version": self.version,
+            "label": self.label,
             "n_trials": self.n_trials,
             "n_trials_total": self.n_trials_total,
             "n_settings": self.n_settings,
             "tagp": self.tagp,
+            "tagp_source": self.tagp_source,
             "itop": self.itop,
             "objectives": self.objectives,
             "groups": self.groups,
             "trials": self.trials,
             "cv": self.cv,
             "ci95_total_rmse_deg": self.ci95_total_rmse_deg,
-            "ci95_metric": self.tagp.get("tuned_on", Metric.TOTAL.value),
+            "ci95_metric": self.tagp["tuned_on"],
             "n_failed_cells": len(self.failures),
             "failures": self.failures[:MAX_LISTED_FAILURES],
             "search": self.search,
         }
+
+    @classmethod
+    def from_json(cls, doc: dict) -> SearchSummary:
+        """A summary from its JSON document (``search --json``, or a published result in that form)."""
+        missing = [k for k in _REQUIRED if k not in doc]
+        if missing:
+            raise DataError(
+                f"search summary lacks {', '.join(missing)}",
+                where=str(doc.get("algorithm", "summary")),
+                hint="give the complete `broadbench search --json` document",
+            )
+        tagp = {"tuned_on": Metric.TOTAL.value, "n_failed": 0, **doc["tagp"]}
+        return cls(
+            doc["algorithm"],
+            doc["variant"],
+            doc.get("version", ""),
+            doc["n_trials"],
+            doc["n_trials_total"],
+            doc.get("n_settings", 0),
+            tagp,
+            doc["itop"],
+            doc.get("objectives", {}),
+            doc["groups"],
+            doc["trials"],
+            doc.get("cv", {}),
+            doc.get("ci95_total_rmse_deg", [None, None]),
+            doc.get("failures", []),
+            doc.get("search", {}),
+            doc.get("label") or doc["algorithm"],
+            doc.get("tagp_source", {}),
+        )
+
+
+_REQUIRED = ("algorithm", "variant", "n_trials", "n_trials_total", "tagp", "itop", "groups", "trials")
+
+
+def format_setting(params: dict[str, float] | None) -> str:
+    """``{"Kp": 0.72, "Ki": 0.0013}`` → ``Kp=0.72, Ki=0.0013``; no parameters → ``(none)``; no setting
+    (every one failed) → ``—``. The one spelling of a setting in every table, caption and figure."""
+    if params is None:
+        return "—"
+    return ", ".join(f"{k}={v:g}" for k, v in params.items()) or "(none)"
 
 
 def _f(x) -> float | None:
@@ -163,20 +225,24 @@ def summarize(
     n_bootstrap: int = N_BOOTSTRAP,
     seed: int = 0,
     search: dict | None = None,
-    tune_on: Metric | str = Metric.TOTAL,
+    info: AlgorithmInfo | None = None,
+    tune_on: Metric | str | None = None,
+    tagp_source: dict | None = None,
 ) -> SearchSummary:
     """Everything ``broadbench search`` reports, computed from one grid (nothing is re-evaluated).
 
     ``tune_on`` is the metric the common setting, each trial's ``best_params``, the CV and the CI are
     chosen on: total (the paper's TAGP), or inclination for a 6D estimate, whose heading — and so
-    total — starts from an arbitrary direction. The contract keys keep their names; ``tagp.tuned_on``,
-    ``cv.metric`` and ``ci95_metric`` say which metric they hold.
+    total — starts from an arbitrary direction; by default the algorithm's ``info.tune_on``, which
+    also gives the label. The contract keys keep their names; ``tagp.tuned_on``, ``cv.metric`` and
+    ``ci95_metric`` say which metric they hold.
     """
+    info = info or AlgorithmInfo(grid.algorithm, grid.version, variants=(grid.variant,))
     R, ok = grid.rmse_deg, grid.ok
     S, T = ok.shape
     settings = grid.settings
     names = grid.trial_names
-    tune_on = Metric(tune_on)
+    tune_on = Metric(tune_on) if tune_on is not None else info.tune_on(grid.variant)
     primary = R[:, :, METRICS.index(tune_on)]
 
     common = {m: best_common(R[:, :, i], ok) for i, m in enumerate(METRICS)}
@@ -261,6 +327,8 @@ def summarize(
         [_f(lo), _f(hi)],
         failures=grid.failures(),
         search={"n_bootstrap": n_bootstrap, "seed": seed, **(search or {})},
+        label=info.label(grid.variant),
+        tagp_source=dict(tagp_source or {}),
     )
 
 

@@ -20,8 +20,23 @@ Loading API (reports build on this; nothing here recomputes anything)::
 
 ``store.groups()`` returns the trials.json groups recorded with the runs, ``store.rows()`` the flat
 table (also ``export_csv`` / ``export_parquet``).
+
+Self-describing: every algorithm version written keeps its metadata (``store.algorithm_info(name,
+version)``: label, variants and their dims, parameters with units, scale and bounds, kind), and every
+search its run (``store.runs()``, ``store.run(id)``), so summaries and reports need only the file, even
+when the plugin that wrote it is gone.
 """
 
-from broadbench.store.results import DEFAULT_STORE, Cell, ResultsStore, StoreEntry, canonical_params
+from broadbench.store.meta import AlgorithmInfo, kind_of
+from broadbench.store.results import DEFAULT_STORE, Cell, ResultsStore, StoredRun, StoreEntry, canonical_params
 
-__all__ = ["DEFAULT_STORE", "Cell", "ResultsStore", "StoreEntry", "canonical_params"]
+__all__ = [
+    "DEFAULT_STORE",
+    "AlgorithmInfo",
+    "Cell",
+    "ResultsStore",
+    "StoreEntry",
+    "StoredRun",
+    "canonical_params",
+    "kind_of",
+]

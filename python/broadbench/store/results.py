@@ -17,9 +17,13 @@ from broadbench import N_TRIALS_TOTAL
 from broadbench.data.dataset import Group
 from broadbench.errors import DataError, SelectionError
 from broadbench.evaluation import MISSING, OK, GridResult
+from broadbench.store.meta import AlgorithmInfo, inferred
 
 DEFAULT_STORE = "broadbench-results.sqlite"
-SCHEMA_VERSION = "1"
+SCHEMA_VERSION = "2"
+"""2 added the ``algorithms`` (metadata per version) and ``runs`` tables; a version-1 store gains them
+on open and keeps every row."""
+_MIGRATES_FROM = ("1",)
 BUSY_TIMEOUT_S = 120.0
 COLUMNS = (
     "algorithm",
@@ -53,6 +57,13 @@ CREATE TABLE IF NOT EXISTS groups (
     name TEXT PRIMARY KEY, level INTEGER NOT NULL, category TEXT NOT NULL, position INTEGER NOT NULL
 );
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS algorithms (
+    name TEXT NOT NULL, version TEXT NOT NULL, info TEXT NOT NULL, PRIMARY KEY (name, version)
+) WITHOUT ROWID;
+CREATE TABLE IF NOT EXISTS runs (
+    id INTEGER PRIMARY KEY AUTOINCREMENT, algorithm TEXT NOT NULL, variant TEXT NOT NULL, version TEXT NOT NULL,
+    mode TEXT NOT NULL, settings TEXT NOT NULL, trials TEXT NOT NULL, created_at REAL NOT NULL
+);
 """
 
 
@@ -86,9 +97,27 @@ class StoreEntry:
     n_trials: int
     n_rows: int
     n_failed: int
+    label: str = ""
+    kind: str = ""
+    dims: str = ""
+    recorded: bool = True  # the store holds this version's metadata (else inferred from its rows)
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class StoredRun:
+    """One search as the store remembers it: which settings it evaluated on which trials."""
+
+    id: int
+    algorithm: str
+    variant: str
+    version: str
+    mode: str
+    settings: list[dict[str, float]]
+    trials: list[tuple[str, str]]  # (name, file hash)
+    created_at: float
 
 
 def _num(v: float) -> float | None:
@@ -126,6 +155,12 @@ class ResultsStore:
                     for statement in filter(str.strip, _SCHEMA.split(";")):
                         db.execute(statement)
                     db.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)", (SCHEMA_VERSION,))
+                    # The new tables were created above: an older store is now this version.
+                    db.execute(
+                        f"UPDATE meta SET value = ? WHERE key = 'schema_version' AND value IN "
+                        f"({','.join('?' * len(_MIGRATES_FROM))})",
+                        (SCHEMA_VERSION, *_MIGRATES_FROM),
+                    )
                 version = db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0]
             except sqlite3.DatabaseError as e:
                 raise DataError(
@@ -222,6 +257,71 @@ class ResultsStore:
                 )
             db.execute("INSERT OR REPLACE INTO meta VALUES ('n_trials_total', ?)", (str(n_trials_total),))
 
+    def record_algorithm(self, info: AlgorithmInfo) -> None:
+        """Keeps an algorithm version's metadata with its results (rewritten whenever it is written)."""
+        db = self._conn()
+        with _transaction(db):
+            db.execute("INSERT OR REPLACE INTO algorithms VALUES (?, ?, ?)", (info.name, info.version, info.dumps()))
+
+    def record_run(
+        self, algorithm: str, variant: str, version: str, mode: str, settings: Sequence[dict], trials: Sequence
+    ) -> int:
+        """Remembers one search (its settings on its trials) and returns its id, by which it can be named."""
+        db = self._conn()
+        with _transaction(db):
+            cursor = db.execute(
+                "INSERT INTO runs (algorithm, variant, version, mode, settings, trials, created_at) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?)",
+                (
+                    algorithm,
+                    variant,
+                    version,
+                    mode,
+                    json.dumps([canonical_params(s) for s in settings]),
+                    json.dumps([[t.name, t.file_hash] for t in trials]),
+                    time.time(),
+                ),
+            )
+        return int(cursor.lastrowid)
+
+    def run(self, run_id: int) -> StoredRun:
+        row = self._conn().execute("SELECT * FROM runs WHERE id = ?", (int(run_id),)).fetchone()
+        if row is None:
+            last = self._conn().execute("SELECT MAX(id) FROM runs").fetchone()[0]
+            raise SelectionError(
+                f"no search run {run_id} in {self.path}",
+                hint=f"runs are numbered 1 to {last} (`broadbench results runs`)" if last else "run a search first",
+            )
+        return _stored_run(row)
+
+    def runs(self, algorithm: str | None = None) -> list[StoredRun]:
+        sql, args = "SELECT * FROM runs", ()
+        if algorithm:
+            sql, args = sql + " WHERE algorithm = ?", (algorithm,)
+        return [_stored_run(r) for r in self._conn().execute(sql + " ORDER BY id", args).fetchall()]
+
+    def algorithm_info(self, algorithm: str, version: str) -> AlgorithmInfo:
+        """The stored metadata of one algorithm version. A store written before it kept metadata has
+        none: then the installed algorithm of the same version (the version key says it is the same
+        one), else what its rows say (:func:`~broadbench.store.meta.inferred`)."""
+        db = self._conn()
+        row = db.execute("SELECT info FROM algorithms WHERE name=? AND version=?", (algorithm, version)).fetchone()
+        if row is not None:
+            return AlgorithmInfo.from_json(json.loads(row[0]))
+        registered = _registered(algorithm)
+        if registered is not None and registered.version == version:
+            return AlgorithmInfo.of(registered)
+        variants = [
+            v
+            for (v,) in db.execute(
+                "SELECT DISTINCT variant FROM results WHERE algorithm=? AND version=? ORDER BY variant",
+                (algorithm, version),
+            )
+        ]
+        one = db.execute("SELECT params FROM results WHERE algorithm=? AND version=? LIMIT 1", (algorithm, version))
+        names = [list(json.loads(p)) for (p,) in one.fetchall()]
+        return inferred(algorithm, version, variants or ["default"], names[0] if names else [])
+
     # -- reading ----------------------------------------------------------------------------------
     def lookup(
         self, algorithm: str, variant: str, version: str, settings: list[dict[str, float]], trials: Sequence
@@ -265,28 +365,41 @@ class ResultsStore:
             n_trials_total=self.n_trials_total(),
         )
 
-    def load(self, algorithm: str, variant: str | None = None, *, version: str | None = None) -> GridResult:
-        """Everything stored for one algorithm variant: all its settings x all its trials.
+    def load(
+        self, algorithm: str, variant: str | None = None, *, version: str | None = None, trials: Sequence | None = None
+    ) -> GridResult:
+        """Everything stored for one algorithm variant: all its settings x all its trials, or x the given
+        ``trials`` (objects with ``name``, ``file_hash``, ``groups``: the settings stored on any of them).
 
         The version defaults to the registered algorithm's current one (else the newest stored);
-        a trial stored with several file hashes counts with its newest.
+        a trial stored with several file hashes counts with its newest. Parameters come in the order
+        the stored metadata declares.
         """
         variant, version = self._resolve(algorithm, variant, version)
         db = self._conn()
-        newest = db.execute(
-            "SELECT trial, file_hash FROM results WHERE algorithm=? AND variant=? AND version=? "
-            "GROUP BY trial, file_hash ORDER BY MAX(created_at)",
-            (algorithm, variant, version),
-        ).fetchall()
-        hashes = dict(newest)  # later (newer) rows overwrite older hashes of the same trial
-        known = {(n, h): json.loads(g) for n, h, g in db.execute("SELECT name, file_hash, groups FROM trials")}
-        trials = [_StoredTrial(n, h, tuple(known.get((n, h), ()))) for n, h in sorted(hashes.items())]
+        if trials is None:
+            newest = db.execute(
+                "SELECT trial, file_hash FROM results WHERE algorithm=? AND variant=? AND version=? "
+                "GROUP BY trial, file_hash ORDER BY MAX(created_at)",
+                (algorithm, variant, version),
+            ).fetchall()
+            hashes = dict(newest)  # later (newer) rows overwrite older hashes of the same trial
+            trials = self.stored_trials(sorted(hashes.items()))
+        keys = {(t.name, t.file_hash) for t in trials}
         rows = db.execute(
-            "SELECT DISTINCT params FROM results WHERE algorithm=? AND variant=? AND version=?",
+            "SELECT DISTINCT params, trial, file_hash FROM results WHERE algorithm=? AND variant=? AND version=?",
             (algorithm, variant, version),
         ).fetchall()
-        settings = sorted((_ordered(algorithm, json.loads(p)) for (p,) in rows), key=lambda s: tuple(s.values()))
+        info = self.algorithm_info(algorithm, version)
+        params = {p for p, n, h in rows if (n, h) in keys}
+        settings = sorted((info.ordered(json.loads(p)) for p in params), key=lambda s: tuple(s.values()))
         return self.lookup(algorithm, variant, version, settings, trials)
+
+    def stored_trials(self, keys: Sequence[tuple[str, str]]) -> list:
+        """(name, file hash) pairs as trial references with the groups recorded for them."""
+        db = self._conn()
+        known = {(n, h): json.loads(g) for n, h, g in db.execute("SELECT name, file_hash, groups FROM trials")}
+        return [_StoredTrial(n, h, tuple(known.get((n, h), ()))) for n, h in keys]
 
     def groups(self) -> list[Group]:
         rows = self._conn().execute("SELECT name, level, category FROM groups ORDER BY position").fetchall()
@@ -305,7 +418,13 @@ class ResultsStore:
             )
             .fetchall()
         )
-        return [StoreEntry(*r[:6], int(r[6] or 0)) for r in rows]
+        out = []
+        for r in rows:
+            info = self.algorithm_info(r[0], r[2])
+            out.append(
+                StoreEntry(*r[:6], int(r[6] or 0), info.label(r[1]), info.kind, info.dims_of(r[1]), info.recorded)
+            )
+        return out
 
     def rows(self, algorithm: str | None = None, variant: str | None = None) -> list[dict]:
         """The flat results table, optionally for one algorithm (and variant)."""
@@ -364,11 +483,15 @@ class ResultsStore:
                 f"no stored results for algorithm '{algorithm}' in {self.path}",
                 hint=("stored: " + ", ".join(known)) if known else "run `broadbench search` first",
             )
+        # Only the installed version is asked of the registry: stored numbers of an older version must
+        # never pass for the current algorithm's. Everything else comes from the stored metadata.
         registered = _registered(algorithm)
         variants = sorted({v for v, _, _ in stored})
         if variant is None:
-            if registered is not None and registered.default_variant in variants:
-                variant = registered.default_variant
+            newest = stored[-1][1] if registered is None else registered.version
+            default = self.algorithm_info(algorithm, newest).default_variant
+            if default in variants:
+                variant = default
             elif len(variants) == 1:
                 variant = variants[0]
             else:
@@ -430,10 +553,15 @@ def _registered(algorithm: str):
         return None
 
 
-def _ordered(algorithm: str, setting: dict[str, float]) -> dict[str, float]:
-    """Parameter names in the algorithm's declared order when it is registered."""
-    algo = _registered(algorithm)
-    if algo is None:
-        return setting
-    names = [p.name for p in algo.params if p.name in setting]
-    return {k: setting[k] for k in names + sorted(set(setting) - set(names))}
+def _stored_run(row) -> StoredRun:
+    run_id, algorithm, variant, version, mode, settings, trials, created_at = row
+    return StoredRun(
+        run_id,
+        algorithm,
+        variant,
+        version,
+        mode,
+        [json.loads(k) for k in json.loads(settings)],
+        [tuple(t) for t in json.loads(trials)],
+        created_at,
+    )
