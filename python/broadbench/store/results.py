@@ -8,7 +8,7 @@ import os
 import sqlite3
 import time
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -310,7 +310,7 @@ class ResultsStore:
             return AlgorithmInfo.from_json(json.loads(row[0]))
         registered = _registered(algorithm)
         if registered is not None and registered.version == version:
-            return AlgorithmInfo.of(registered)
+            return replace(AlgorithmInfo.of(registered), recorded=False)
         variants = [
             v
             for (v,) in db.execute(
