@@ -385,14 +385,18 @@ class ResultsStore:
             ).fetchall()
             hashes = dict(newest)  # later (newer) rows overwrite older hashes of the same trial
             trials = self.stored_trials(sorted(hashes.items()))
-        keys = {(t.name, t.file_hash) for t in trials}
-        rows = db.execute(
-            "SELECT DISTINCT params, trial, file_hash FROM results WHERE algorithm=? AND variant=? AND version=?",
-            (algorithm, variant, version),
-        ).fetchall()
+        keys = sorted({(t.name, t.file_hash) for t in trials})
+        rows = (
+            db.execute(
+                "SELECT DISTINCT params FROM results WHERE algorithm=? AND variant=? AND version=? "
+                f"AND (trial, file_hash) IN (VALUES {','.join(['(?, ?)'] * len(keys))})",
+                (algorithm, variant, version, *(x for k in keys for x in k)),
+            ).fetchall()
+            if keys
+            else []
+        )
         info = self.algorithm_info(algorithm, version)
-        params = {p for p, n, h in rows if (n, h) in keys}
-        settings = sorted((info.ordered(json.loads(p)) for p in params), key=lambda s: tuple(s.values()))
+        settings = sorted((info.ordered(json.loads(p)) for (p,) in rows), key=lambda s: tuple(s.values()))
         return self.lookup(algorithm, variant, version, settings, trials)
 
     def stored_trials(self, keys: Sequence[tuple[str, str]]) -> list:
