@@ -192,7 +192,6 @@ def _run_grid(store: ResultsStore, algorithm: str, variant, trials, run: int) ->
             + (f" (and {len(absent) - 1} more)" if absent[1:] else ""),
             hint="select the run's trials, or choose without --run",
         )
-    grid = store.lookup(algorithm, stored.variant, stored.version, stored.settings, selected)
     info = store.algorithm_info(algorithm, stored.version)
-    grid.settings = [info.ordered(s) for s in grid.settings]
-    return grid, stored.variant
+    settings = [info.ordered(s) for s in stored.settings]
+    return store.lookup(algorithm, stored.variant, stored.version, settings, selected), stored.variant
