@@ -22,7 +22,7 @@ import numpy as np
 
 from broadbench.errors import SelectionError
 from broadbench.evaluation import MISSING, GridResult
-from broadbench.search.summary import N_BOOTSTRAP, SearchSummary, format_setting, summarize
+from broadbench.search.summary import N_BOOTSTRAP, SearchSummary, summarize
 from broadbench.store import ResultsStore
 
 STORED, RUN, SEARCHED = "stored", "run", "searched"
@@ -118,16 +118,11 @@ def tagp_setting(
     return choice
 
 
-def describe_setting(params: dict[str, float] | None, choice: TagpChoice | None) -> str:
-    """``beta=0.12 (best of all 30 settings stored ...)`` or ``beta=0.12 (given)``: a setting with its source."""
-    return f"{format_setting(params)} ({choice.describe() if choice is not None else 'given'})"
-
-
 def _search(store, algorithm, variant, trials, seed, options) -> SearchSummary:
     from broadbench.search.engine import search
 
     if trials is None:
-        raise SelectionError(f"searching {algorithm} needs trials", hint="select them with --trials")
+        raise SelectionError(f"searching {algorithm} needs trials", hint="give the trials to search on")
     return search(trials, algorithm, variant, store=store, seed=seed, n_bootstrap=0, **options)
 
 
