@@ -211,3 +211,17 @@ def test_a_named_run_or_a_given_setting_pins_the_choice(tmp_path, dataset, capsy
     assert c["b"]["params"] == {"beta": 0.45} and c["b"]["tagp_source"] == {"source": "given"}
     assert run(["results", "show", "offset", "--run", "9", "--store", db]) == 2
     assert "no search run 9" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["madgwick", "mahony", "lig", "guo", "triad", "strapdown", "vqf", "fusion", "offset"])
+def test_metadata_reads_back_as_recorded(tmp_path, name):
+    from broadbench.store import AlgorithmInfo
+
+    algo = get(name)
+    info = AlgorithmInfo.of(algo)
+    store = ResultsStore(tmp_path / "m.sqlite")
+    store.record_algorithm(info)
+    back = store.algorithm_info(name, algo.version)
+    assert back == info  # bounds of ±inf, paper grids, every variant's dims included
+    assert [p.name for p in back.params] == [p.name for p in algo.params]
+    assert [back.heading_meaningless(v) for v in algo.variants] == [algo.heading_meaningless(v) for v in algo.variants]

@@ -92,7 +92,7 @@ class AlgorithmInfo:
             "version": self.version,
             "description": self.description,
             "kind": self.kind,
-            "variants": [{"name": v, "dims": self.dims_of(v)} for v in self.variants],
+            "variants": [{"name": v, "dims": self.dims_of(v), "label": self.label(v)} for v in self.variants],
             "params": [p.to_json() for p in self.params],
             "slow": self.slow,
             "recorded": self.recorded,
