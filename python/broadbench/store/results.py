@@ -285,9 +285,10 @@ class ResultsStore:
         return int(cursor.lastrowid)
 
     def run(self, run_id: int) -> StoredRun:
-        row = self._conn().execute("SELECT * FROM runs WHERE id = ?", (int(run_id),)).fetchone()
+        has_runs = self._has_table("runs")
+        row = self._conn().execute("SELECT * FROM runs WHERE id = ?", (int(run_id),)).fetchone() if has_runs else None
         if row is None:
-            last = self._conn().execute("SELECT MAX(id) FROM runs").fetchone()[0]
+            last = self._conn().execute("SELECT MAX(id) FROM runs").fetchone()[0] if has_runs else None
             raise SelectionError(
                 f"no search run {run_id} in {self.path}",
                 hint=f"runs are numbered 1 to {last} (`broadbench results runs`)" if last else "run a search first",
@@ -295,6 +296,8 @@ class ResultsStore:
         return _stored_run(row)
 
     def runs(self, algorithm: str | None = None) -> list[StoredRun]:
+        if not self._has_table("runs"):
+            return []
         sql, args = "SELECT * FROM runs", ()
         if algorithm:
             sql, args = sql + " WHERE algorithm = ?", (algorithm,)
@@ -305,7 +308,11 @@ class ResultsStore:
         none: then the installed algorithm of the same version (the version key says it is the same
         one), else what its rows say (:func:`~broadbench.store.meta.inferred`)."""
         db = self._conn()
-        row = db.execute("SELECT info FROM algorithms WHERE name=? AND version=?", (algorithm, version)).fetchone()
+        row = (
+            db.execute("SELECT info FROM algorithms WHERE name=? AND version=?", (algorithm, version)).fetchone()
+            if self._has_table("algorithms")
+            else None
+        )
         if row is not None:
             return AlgorithmInfo.from_json(json.loads(row[0]))
         registered = _registered(algorithm)
@@ -461,6 +468,11 @@ class ResultsStore:
         return len(rows)
 
     # -- helpers ----------------------------------------------------------------------------------
+    def _has_table(self, name: str) -> bool:
+        # A schema-1 store opened only for reading has not gained the tables of schema 2.
+        query = "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = ?"
+        return self._conn().execute(query, (name,)).fetchone() is not None
+
     def _select(self, algorithm: str, variant: str, version: str, trial_names: list[str], params: list[str] | None):
         # Only the columns lookup uses, runtime next to the RMSE: fewer objects per row of a big grid.
         sql = (
