@@ -59,7 +59,7 @@ def summary_of(grid: GridResult, n_total: int = 39):
     itop = grid.rmse_deg.min(axis=0)
 
     def block(values):
-        return dict(zip(keys, map(float, values)))
+        return dict(zip(keys, map(float, values), strict=True))
 
     groups = {}
     for g, members in GROUPS.items():

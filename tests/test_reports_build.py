@@ -234,7 +234,7 @@ def test_plot_trial_of_the_issue_matches_the_published_rmse(tmp_path, capsys, da
 
 
 def test_figure_9_shows_the_four_best_and_compares_the_best_two(tmp_path):
-    from broadbench.reports import AlgorithmResult, build_report_from_results
+    from broadbench.reports import build_report_from_results
     from reports_support import bowl_grid, result_of, synthetic_results
 
     extra = [

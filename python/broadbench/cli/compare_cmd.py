@@ -53,7 +53,7 @@ def compare_(
         side(selected, *parse_target(t), parse_params(p) if p else None, run=r, **options)
         for t, p, r in ((a, param_a, run_a), (b, param_b, run_b))
     ]
-    result = compare(*sides, options["groups"], metric)
+    result = compare(sides[0], sides[1], options["groups"], metric)
     if json:
         print_json(result.to_json())
         return

@@ -92,6 +92,7 @@ def tagp_setting(
     if run is None and search_options.get("grid_items"):
         searched = _search(store, algorithm, variant, trials, seed, search_options)
         run = searched.search["run"]
+    grid: GridResult | None
     if run is not None:
         grid, variant = _run_grid(store, algorithm, variant, trials, run)
         source = RUN
@@ -108,6 +109,7 @@ def tagp_setting(
             searched = _search(store, algorithm, variant, trials, seed, search_options)
             grid = _complete(_stored(store, algorithm, searched.variant, searched.version, trials))
             source, run = SEARCHED, searched.search["run"]
+    assert grid is not None  # a search stores its settings on every selected trial
     info = store.algorithm_info(grid.algorithm, grid.version)
     mode = {"mode": "stored" if source != RUN else "run", "run": run}
     if searched is not None:

@@ -232,7 +232,7 @@ class ResultsStore:
         pairs = ((k, t) for k in keys for t in trials)
         rows = [
             (algorithm, variant, version, k, t[0], t[1], v[0], v[1], v[2], st, rs, v[3], now)
-            for (k, t), v, st, rs in zip(pairs, values.tolist(), status, reason)
+            for (k, t), v, st, rs in zip(pairs, values.tolist(), status, reason, strict=True)
         ]
         if rows:
             db = self._conn()
@@ -282,7 +282,8 @@ class ResultsStore:
                     time.time(),
                 ),
             )
-        return int(cursor.lastrowid)
+        assert cursor.lastrowid is not None  # an INSERT into a rowid table always has one
+        return cursor.lastrowid
 
     def run(self, run_id: int) -> StoredRun:
         has_runs = self._has_table("runs")
@@ -298,9 +299,9 @@ class ResultsStore:
     def runs(self, algorithm: str | None = None) -> list[StoredRun]:
         if not self._has_table("runs"):
             return []
-        sql, args = "SELECT * FROM runs", ()
+        sql, args = "SELECT * FROM runs", []
         if algorithm:
-            sql, args = sql + " WHERE algorithm = ?", (algorithm,)
+            sql, args = sql + " WHERE algorithm = ?", [algorithm]
         return [_stored_run(r) for r in self._conn().execute(sql + " ORDER BY id", args).fetchall()]
 
     def algorithm_info(self, algorithm: str, version: str) -> AlgorithmInfo:
@@ -356,7 +357,7 @@ class ResultsStore:
             rmse[ii, jj], runtime[ii, jj] = values[:, :3], values[:, 3]
             status[ii, jj] = np.array([h[2][7] for h in hits], dtype=object)
             reasons.update(((i, j), row[8]) for i, j, row in hits if row[7] != OK)
-        for i, j in zip(*np.nonzero(status == MISSING)):
+        for i, j in zip(*np.nonzero(status == MISSING), strict=True):
             reasons[(int(i), int(j))] = "not evaluated yet"
         return GridResult(
             algorithm,
@@ -425,15 +426,18 @@ class ResultsStore:
             self._conn()
             .execute(
                 "SELECT algorithm, variant, version, COUNT(DISTINCT params), COUNT(DISTINCT trial), COUNT(*), "
-                "SUM(status != 'ok') FROM results GROUP BY algorithm, variant, version ORDER BY algorithm, variant, version"
+                "SUM(status != 'ok') FROM results GROUP BY algorithm, variant, version "
+                "ORDER BY algorithm, variant, version"
             )
             .fetchall()
         )
         out = []
-        for r in rows:
-            info = self.algorithm_info(r[0], r[2])
+        for a, v, ver, n_s, n_t, n_r, n_f in rows:
+            info = self.algorithm_info(a, ver)
             out.append(
-                StoreEntry(*r[:6], int(r[6] or 0), info.label(r[1]), info.kind, info.dims_of(r[1]), info.recorded)
+                StoreEntry(
+                    a, v, ver, n_s, n_t, n_r, int(n_f or 0), info.label(v), info.kind, info.dims_of(v), info.recorded
+                )
             )
         return out
 
@@ -443,9 +447,9 @@ class ResultsStore:
         if algorithm:
             sql, args = sql + " WHERE algorithm = ?", [algorithm]
             if variant:
-                sql, args = sql + " AND variant = ?", args + [variant]
+                sql, args = sql + " AND variant = ?", [*args, variant]
         rows = self._conn().execute(sql + " ORDER BY algorithm, variant, version, params, trial", args).fetchall()
-        return [dict(zip(COLUMNS, r)) for r in rows]
+        return [dict(zip(COLUMNS, r, strict=True)) for r in rows]
 
     def export_csv(self, path: str | os.PathLike, algorithm: str | None = None, variant: str | None = None) -> int:
         rows = self.rows(algorithm, variant)
