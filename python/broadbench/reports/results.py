@@ -16,8 +16,8 @@ import numpy as np
 
 from broadbench import N_TRIALS_TOTAL
 from broadbench.errors import DataError
-from broadbench.evaluation import GridResult
 from broadbench.metrics import METRICS, Metric, Rmse
+from broadbench.results import GridResult
 from broadbench.search.summary import SearchSummary
 from broadbench.store import AlgorithmInfo
 

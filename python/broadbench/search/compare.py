@@ -14,8 +14,8 @@ import numpy as np
 
 from broadbench.data.dataset import Group
 from broadbench.errors import SelectionError
-from broadbench.evaluation import GridResult
 from broadbench.metrics import METRICS, Metric
+from broadbench.results import GridResult
 from broadbench.search.tagp import TagpChoice, select_settings, tagp_setting
 
 

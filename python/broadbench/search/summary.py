@@ -28,8 +28,8 @@ import numpy as np
 
 from broadbench.data.dataset import Group
 from broadbench.errors import DataError
-from broadbench.evaluation import GridResult
 from broadbench.metrics import METRICS, Metric
+from broadbench.results import GridResult
 from broadbench.store.meta import AlgorithmInfo
 
 LOGO_CATEGORIES = ("motion", "disturbance")
