@@ -18,7 +18,7 @@ from broadbench.data.dataset import Group
 from broadbench.errors import SelectionError
 from broadbench.execution.worker import Chunk, ChunkResult, TrialRef, prime, run_chunk
 from broadbench.results import MISSING, OK, GridResult, expand_grid
-from broadbench.store import ResultsStore
+from broadbench.store import AlgorithmInfo, ResultsStore
 
 KERNEL_CELLS_PER_CHUNK = 8192
 """A fused-kernel chunk: large enough that the per-call costs (converting the trials, one store
@@ -149,6 +149,7 @@ def run_grid(
     # Without a file, an in-memory store keeps the one code path (and dedups repeated settings).
     store = store if store is not None else ResultsStore(":memory:")
     store.record_dataset(trials, groups, n_trials_total or _total(trials))
+    store.record_algorithm(AlgorithmInfo.of(algo))  # the store describes what it holds (labels, units, 6D)
     found = store.lookup(algo.name, variant, algo.version, settings, trials)
     missing = found.status == MISSING
     n_missing = int(missing.sum())

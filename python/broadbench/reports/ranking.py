@@ -227,7 +227,7 @@ def study_of(results, *, seed: int = 0, n_bootstrap: int = 1000) -> RankStudy | 
         return None
     return rank_study(
         entries,
-        group_names=list(results[0].summary.get("groups") or ()) or None,
+        group_names=list(results[0].summary.groups) or None,
         n_bootstrap=n_bootstrap,
         seed=seed,
         n_trials_total=results[0].n_trials_total,

@@ -410,10 +410,12 @@ def rank_study(
 
 
 def entries_from_store(store, targets: list[str] | None = None) -> list[RankEntry]:
-    """Every stored setting × trial of each ``ALGO`` / ``ALGO@VARIANT`` (default: all the store holds)."""
-    from broadbench.algorithms import get
+    """Each ``ALGO`` / ``ALGO@VARIANT`` (default: all the store holds) over the settings its TAGP is taken
+    over (:func:`~broadbench.search.tagp_setting`: every setting stored on all its stored trials), named and
+    6D-flagged by the metadata stored with it — the setting and label every other verb uses."""
     from broadbench.errors import SelectionError
     from broadbench.search.leaderboard import parse_target
+    from broadbench.search.tagp import tagp_setting
 
     if targets:
         wanted = [parse_target(t) for t in targets]
@@ -425,13 +427,8 @@ def entries_from_store(store, targets: list[str] | None = None) -> list[RankEntr
             )
     entries = []
     for name, variant in wanted:
-        grid = store.load(name, variant)
-        try:
-            algo = get(grid.algorithm)
-            six_d, single = algo.heading_meaningless(grid.variant), len(algo.variants) == 1
-        except SelectionError:  # not installed here: nothing says its heading is meaningless
-            six_d, single = False, grid.variant in ("", "default")
-        entries.append(RankEntry(grid.algorithm if single else f"{grid.algorithm}@{grid.variant}", grid, six_d))
+        choice = tagp_setting(store, name, variant, search_missing=False, n_bootstrap=0)
+        entries.append(RankEntry(choice.summary.label, choice.grid, choice.summary.six_d))
     if len({e.label for e in entries}) < len(entries):
         raise SelectionError("an algorithm is named twice", hint="name each ALGO@VARIANT once")
     return entries
