@@ -39,11 +39,9 @@ def compare_(
     json: JsonOpt = False,
 ) -> None:
     """A against B on the same trials, each at its TAGP setting (default grid) or at a given setting."""
+    settings = [parse_params(p, opt) if p else None for p, opt in ((param_a, "--param-a"), (param_b, "--param-b"))]
     selected, options = selection(data, trials, store, jobs, scheduler, json)
-    sides = [
-        side(selected, *parse_target(t), parse_params(p) if p else None, **options)
-        for t, p in ((a, param_a), (b, param_b))
-    ]
+    sides = [side(selected, *parse_target(t), s, **options) for t, s in zip((a, b), settings)]
     result = compare(*sides, options["groups"], metric)
     if json:
         print_json(result.to_json())

@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from broadbench import trials_note
-from broadbench.cli.options import DataOpt, JsonOpt, ParamOpt, TrialsOpt, VariantOpt, parse_params
+from broadbench.cli.options import DataOpt, JsonOpt, ParamOpt, TrialsOpt, VariantOpt, finite, parse_params
 from broadbench.cli.output import print_json, print_table
 from broadbench.data import Dataset
 from broadbench.errors import SelectionError
@@ -33,7 +33,7 @@ def eval_(
     ] = None,
     frame: Annotated[EarthFrame, typer.Option("--frame", help="earth frame of --estimates")] = EarthFrame.ENU,
     heading_offset: Annotated[
-        float, typer.Option("--heading-offset", help="rotate --estimates about the vertical by DEG")
+        float, typer.Option("--heading-offset", callback=finite, help="rotate --estimates about the vertical by DEG")
     ] = 0.0,
     data: DataOpt = None,
     trials: TrialsOpt = None,

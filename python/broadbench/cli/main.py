@@ -67,17 +67,13 @@ app.add_typer(prep_cmd.app, name="prep")
 
 
 def run(argv: list[str] | None = None) -> int:
-    """Runs the CLI; returns the exit code (0 ok, 2 bad input or data, 1 interrupted)."""
+    """Runs the CLI; returns the exit code: 0 ok, 2 bad usage, input or data, 1 a bug (one line, the traceback
+    with --debug), 130 interrupted. Without --debug nothing prints a traceback."""
     _state["debug"] = "--debug" in (argv if argv is not None else sys.argv[1:])
     try:
         rc = app(args=argv, standalone_mode=False)
         if rc == 130:  # typer swallows Ctrl-C and returns 130
             raise KeyboardInterrupt
-    except BroadbenchError as e:
-        if _state["debug"]:
-            raise
-        err_console.print(Text.assemble(("error:", "red"), " ", e.one_line()), highlight=False)
-        return 2
     except typer.Exit as e:
         return e.exit_code
     except typer.Abort:
@@ -89,7 +85,32 @@ def run(argv: list[str] | None = None) -> int:
     except _USAGE_ERRORS as e:
         e.show()
         return e.exit_code
+    except Exception as e:
+        if _state["debug"]:
+            raise
+        return _report(e)
     return rc if isinstance(rc, int) else 0
+
+
+def _report(e: Exception) -> int:
+    """One line for an exception that reached the top: a user error (exit 2) or a bug (exit 1)."""
+    code = 2
+    if isinstance(e, BroadbenchError):
+        text = e.one_line()
+    elif isinstance(e, OSError) and e.strerror:
+        # A file the user named cannot be read or written (permissions, a full disk, a folder in its place).
+        where = next((str(f) for f in (e.filename, e.filename2) if f is not None), None)
+        text = f"{where}: {e.strerror}" if where else e.strerror
+    elif isinstance(e, MemoryError):
+        text = "out of memory — select fewer trials or settings (--trials, a coarser --grid, --optimize)"
+    else:
+        code = 1
+        text = (
+            f"internal error ({type(e).__name__}: {' '.join(str(e).split())[:300]}) — "
+            "run again with --debug for the traceback, and please report it"
+        )
+    err_console.print(Text.assemble(("error:", "red"), " ", text), highlight=False)
+    return code
 
 
 def main() -> None:

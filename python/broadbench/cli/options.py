@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated
 
@@ -18,14 +19,26 @@ ParamOpt = Annotated[list[str] | None, typer.Option("--param", "-p", help="param
 VariantOpt = Annotated[str | None, typer.Option("--variant", help="algorithm variant")]
 
 
-def parse_params(items: list[str] | None) -> dict[str, float]:
-    params = {}
+def finite(value: float | None) -> float | None:
+    """Option callback: NaN and ±Inf are not a setting (they would pass every comparison-based check)."""
+    if value is not None and not math.isfinite(value):
+        raise typer.BadParameter(f"{value} is not a finite number")
+    return value
+
+
+def parse_params(items: list[str] | None, option: str = "--param") -> dict[str, float]:
+    params: dict[str, float] = {}
     for item in items or []:
-        name, sep, value = item.partition("=")
+        name, sep, value = (part.strip() for part in item.partition("="))
         try:
-            if not sep:
+            if not sep or not name:
                 raise ValueError
-            params[name.strip()] = float(value)
+            number = float(value)
         except ValueError:
-            raise SelectionError(f"--param '{item}' is not NAME=NUMBER", hint="e.g. --param beta=0.12") from None
+            raise SelectionError(f"{option} '{item}' is not NAME=NUMBER", hint=f"e.g. {option} beta=0.12") from None
+        if name in params:
+            raise SelectionError(
+                f"{option} gives '{name}' twice ({params[name]:g} and {number:g})", hint="give it once"
+            )
+        params[name] = number
     return params

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Annotated
 
@@ -11,6 +12,7 @@ from broadbench import trials_note
 from broadbench.cli.options import DataOpt, JsonOpt, TrialsOpt, VariantOpt
 from broadbench.cli.output import console, err_console, print_json, print_table
 from broadbench.data import Dataset
+from broadbench.execution.engine import check_scheduler
 from broadbench.metrics import METRICS, Metric
 from broadbench.search import SearchSummary, search
 from broadbench.search.leaderboard import Leaderboard, leaderboard
@@ -26,12 +28,27 @@ GridOpt = Annotated[
         help="NAME=START:STOP:STEP, NAME=V1,V2,... or NAME=log:START:STOP:N (repeatable; default: the algorithm's grid)",
     ),
 ]
+MAX_JOBS = 4 * (os.cpu_count() or 1)
+MAX_BOOTSTRAP = 10_000
+"""The bootstrap holds resamples × candidate settings means (10⁴ × the 4100 Mahony settings: 330 MB)."""
 JobsOpt = Annotated[
-    int, typer.Option("--jobs", "-j", help="processes for Python algorithms (Rust kernels use all cores)")
+    int,
+    typer.Option(
+        "--jobs",
+        "-j",
+        min=1,
+        max=MAX_JOBS,
+        help=f"processes for Python algorithms, 1–{MAX_JOBS} (4 per core; Rust kernels use all cores)",
+    ),
 ]
 SchedulerOpt = Annotated[str | None, typer.Option("--scheduler", help="run on a Dask cluster, tcp://HOST:PORT")]
-SeedOpt = Annotated[int, typer.Option("--seed", help="seed of the bootstrap and the optimiser")]
-BootstrapOpt = Annotated[int, typer.Option("--bootstrap", help="bootstrap resamples for the TAGP 95% CI")]
+SeedOpt = Annotated[int, typer.Option("--seed", min=0, help="seed of the bootstrap and the optimiser (≥ 0)")]
+BootstrapOpt = Annotated[
+    int,
+    typer.Option(
+        "--bootstrap", min=1, max=MAX_BOOTSTRAP, help=f"bootstrap resamples for the TAGP 95% CI, 1–{MAX_BOOTSTRAP}"
+    ),
+]
 
 
 def register(app: typer.Typer) -> None:
@@ -41,6 +58,8 @@ def register(app: typer.Typer) -> None:
 
 def selection(data, trials, store: Path, jobs: int, scheduler: str | None, json: bool) -> tuple[list, dict]:
     """The selected trials and the engine options every benchmark verb shares."""
+    if scheduler is not None:
+        scheduler = check_scheduler(scheduler)
     ds = Dataset.open(data)
     selected = ds.trials(trials)
     return selected, {

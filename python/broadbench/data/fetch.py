@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from importlib.resources import files
 from pathlib import Path
 
-from broadbench.errors import FetchError, IntegrityError
+from broadbench.errors import DataError, FetchError, IntegrityError
 
 DEFAULT_BASE_URL = "https://raw.githubusercontent.com/dlaidig/broad/main/"
 BASE_URL_ENV = "BROADBENCH_BASE_URL"
@@ -180,8 +180,17 @@ def fetch(
 def verify_folder(root: str | Path, manifest: list[ManifestEntry] | None = None) -> dict[str, str]:
     """Checks every manifest file present under ``root``; returns path → "ok" or the problem."""
     root = Path(root)
+    if not root.is_dir():
+        raise DataError("dataset folder not found", where=str(root), hint="give --data DIR, or `broadbench data fetch`")
     status = {}
-    for entry in manifest or load_manifest():
+    entries = manifest or load_manifest()
+    if not any((root / e.path).exists() for e in entries):
+        raise DataError(
+            "no BROAD file to verify in this folder (expected data_hdf5/, data_mat/ and trials.json)",
+            where=str(root),
+            hint="give the --data DIR that `broadbench data fetch` filled",
+        )
+    for entry in entries:
         p = root / entry.path
         if p.exists():
             try:

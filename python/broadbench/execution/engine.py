@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 import signal
 from collections.abc import Iterator
 from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, ThreadPoolExecutor, wait
@@ -27,6 +28,10 @@ KERNEL_LANES = 64
 """Settings per chunk are a multiple of this: the f32 Rust kernels step four 16-lane AVX-512 registers
 (64 settings) at once, and a smaller chunk leaves registers idle (a chunk of 16 runs ~2× slower)."""
 DASK_CONNECT_TIMEOUT_S = 10.0
+MAX_CELLS = 5_000_000
+"""Settings × trials one run may hold: its result arrays take ~60 bytes a cell (300 MB here), and at the
+Rust kernels' ~1 s per 10⁴ cells on the paper's trials it is hours of work (the paper's Mahony grid on 39
+trials is 160 000 cells). Counted before the grid is expanded."""
 
 
 @dataclass
@@ -159,9 +164,12 @@ def run_grid(
     """
     algo = get(algorithm)
     variant, _ = algo.resolve(variant, {})
-    settings = [algo.resolve(variant, s)[1] for s in expand_grid(grid)]
     if jobs < 1:
         raise SelectionError(f"--jobs {jobs} is not a positive number of processes", hint="e.g. --jobs 4")
+    if scheduler:
+        scheduler = check_scheduler(scheduler)
+    check_cells(grid, len(trials))
+    settings = [algo.resolve(variant, s)[1] for s in expand_grid(grid)]
     # Without a file, an in-memory store keeps the one code path (and dedups repeated settings).
     store = store if store is not None else ResultsStore(":memory:")
     store.record_dataset(trials, groups, n_trials_total or _total(trials))
@@ -196,6 +204,17 @@ def run_grid(
 
     found.n_trials_total = n_trials_total or _total(trials)
     return RunResult(found, n_missing, len(settings) * len(trials) - n_missing)
+
+
+def check_cells(grid, n_trials: int) -> None:
+    """Refuses a grid of more than :data:`MAX_CELLS` settings × trials, from its size alone."""
+    n_settings = len(grid) if isinstance(grid, list) else math.prod(len(v) for v in grid.values())
+    if n_settings * n_trials > MAX_CELLS:
+        raise SelectionError(
+            f"the grid has {n_settings} settings × {n_trials} trials = {n_settings * n_trials:.3g} cells, "
+            f"more than the limit of {MAX_CELLS:.0e}",
+            hint="use a coarser --grid step, fewer --trials, or --optimize --budget N",
+        )
 
 
 def _total(trials: list) -> int:
@@ -237,6 +256,21 @@ def _drain(pool: Executor, chunks: list[Chunk], land) -> None:
         for f in pending:
             f.cancel()
         raise
+
+
+_ADDRESS = re.compile(r"(?:(tcp|tls|ws|wss|ucx)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})")
+
+
+def check_scheduler(address: str) -> str:
+    """A Dask scheduler address ``[tcp://]HOST:PORT``, checked before anything runs (not after a
+    connection timeout)."""
+    m = _ADDRESS.fullmatch(address.strip())
+    if not m or not 0 < int(m[3]) < 65536:
+        raise SelectionError(
+            f"--scheduler '{address}' is not a scheduler address",
+            hint="give tcp://HOST:PORT (port 1–65535), e.g. tcp://127.0.0.1:8786",
+        )
+    return address.strip()
 
 
 def _run_dask(scheduler: str, chunks: list[Chunk], land) -> None:

@@ -31,13 +31,14 @@ from pathlib import Path
 
 import numpy as np
 
+from broadbench.atomic import atomic_write
 from broadbench.data import load_trial
 from broadbench.errors import DataError
 from broadbench.frames import quat_rotate
 from broadbench.prep.align import AlignResult, align
 from broadbench.prep.annotate import Annotation, annotate_motion
 from broadbench.prep.sync import SyncResult, sync
-from broadbench.prep.write import FORMATS, TrialRecord, atomic_write, write_dataset, write_trial
+from broadbench.prep.write import FORMATS, TrialRecord, write_dataset, write_trial
 
 _RAW_HINT = "see `broadbench prep build --help` for the raw file fields"
 

@@ -10,13 +10,12 @@ crash never leaves a half-written trial.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from broadbench.atomic import atomic_write
 from broadbench.data.dataset import FORMAT_DIRS
 from broadbench.data.trial import Trial, validate_arrays
 from broadbench.errors import DataError
@@ -44,19 +43,6 @@ class TrialRecord(Trial):
             "opt_pos": self.opt_pos,
             "movement": self.movement,
         }
-
-
-def atomic_write(path: Path, write) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
 
 
 def write_trial(record: TrialRecord, path: str | Path) -> Path:

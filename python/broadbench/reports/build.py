@@ -17,6 +17,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from broadbench import __version__, trials_note
+from broadbench.atomic import atomic_dir
 from broadbench.errors import BroadbenchError, DataError, SelectionError
 from broadbench.reports import figures as F
 from broadbench.reports.html import FigureBlock, render_html
@@ -42,6 +43,20 @@ class Report:
     figures: dict[str, list[Path]] = field(default_factory=dict)
     tables: dict[str, list[Path]] = field(default_factory=dict)
     skipped: list[str] = field(default_factory=list)
+
+    def moved_to(self, out_dir: Path) -> Report:
+        """The same report with its paths under ``out_dir`` (where its folder was renamed to)."""
+
+        def move(p: Path) -> Path:
+            return out_dir / p.relative_to(self.out_dir)
+
+        return replace(
+            self,
+            out_dir=out_dir,
+            html=move(self.html),
+            figures={k: [move(p) for p in v] for k, v in self.figures.items()},
+            tables={k: [move(p) for p in v] for k, v in self.tables.items()},
+        )
 
     def to_json(self) -> dict:
         return {
@@ -328,14 +343,17 @@ def build_report(
                 where=str(path),
                 hint="run `broadbench search ALGO` first, or give --store PATH",
             )
-        store = ResultsStore(path)
+        store = ResultsStore(path, read_only=True)
     results = load_results(store, algorithms, seed=seed, n_bootstrap=n_bootstrap)
-    return build_report_from_results(
-        results,
-        out_dir,
-        data=data,
-        trial_hashes=_trial_hashes(store, results),
-        command=command,
-        source=str(store.path),
-        formats=formats,
-    )
+    # Built beside out_dir and swapped in whole: a run killed or failing half-way leaves the last report as it was.
+    with atomic_dir(out_dir, marker="report.html", what="report") as tmp:
+        report = build_report_from_results(
+            results,
+            tmp,
+            data=data,
+            trial_hashes=_trial_hashes(store, results),
+            command=command,
+            source=str(store.path),
+            formats=formats,
+        )
+    return report.moved_to(Path(out_dir))

@@ -22,17 +22,24 @@ def _tidy(value: float) -> float:
     return float(f"{value:.12g}")
 
 
+def _check_count(n: float) -> int:
+    # Counted before the values are built: a range of 10¹² steps is refused, not allocated.
+    if not n <= MAX_SETTINGS:
+        raise ValueError(f"{n:.3g} values, more than {MAX_SETTINGS}; use a coarser step or --optimize")
+    return int(n)
+
+
 def linear_range(start: float, stop: float, step: float) -> list[float]:
     if not (step > 0 and stop >= start):
         raise ValueError("needs STEP > 0 and STOP >= START")
-    n = math.floor((stop - start) / step + 1e-9) + 1
+    n = _check_count(math.floor((stop - start) / step + 1e-9) + 1)
     return [_tidy(start + k * step) for k in range(n)]
 
 
 def log_range(start: float, stop: float, n: int) -> list[float]:
     if not (start > 0 and stop >= start and n >= 1):
         raise ValueError("needs 0 < START <= STOP and N >= 1")
-    return [_tidy(v) for v in np.geomspace(start, stop, n)]
+    return [_tidy(v) for v in np.geomspace(start, stop, _check_count(n))]
 
 
 def parse_grid_item(item: str) -> tuple[str, list[float]]:

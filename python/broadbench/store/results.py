@@ -7,6 +7,7 @@ import json
 import os
 import sqlite3
 import time
+import urllib.parse
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -98,8 +99,10 @@ def _num(v: float) -> float | None:
 class ResultsStore:
     """A results database file; opened on first use, one connection per process."""
 
-    def __init__(self, path: str | os.PathLike = DEFAULT_STORE):
+    def __init__(self, path: str | os.PathLike = DEFAULT_STORE, *, read_only: bool = False):
         self.path = Path(path)
+        self.read_only = read_only
+        """Opened without ever writing (the file may sit on a read-only medium); writes then fail."""
         self._db: sqlite3.Connection | None = None
         self._pid: int | None = None
 
@@ -109,15 +112,45 @@ class ResultsStore:
     # -- connection -----------------------------------------------------------------------------
     def _conn(self) -> sqlite3.Connection:
         if self._db is None or self._pid != os.getpid():  # a forked child must not share the parent's handle
-            if not self.path.parent.exists():
-                raise DataError(
-                    "folder of the results store does not exist",
-                    where=str(self.path),
-                    hint="create it or give another --store PATH",
-                )
-            try:
-                db = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT_S, isolation_level=None)
-                db.execute(f"PRAGMA busy_timeout = {int(BUSY_TIMEOUT_S * 1000)}")
+            self._db, self._pid = self._open(), os.getpid()
+        return self._db
+
+    def _open(self) -> sqlite3.Connection:
+        """Connects, checks the file is an intact store of this schema, and only then writes (WAL mode,
+        the schema of a new store): a damaged or foreign file is refused before anything touches it."""
+        where = str(self.path)
+        if self.read_only and not self.path.is_file():
+            raise DataError("results store not found", where=where, hint="give the --store PATH of a search")
+        if not self.read_only and not self.path.parent.exists():
+            raise DataError(
+                "folder of the results store does not exist", where=where, hint="create it or give another --store PATH"
+            )
+        try:
+            db = self._connect()
+            # Every page is read once (~0.1 s per 100 MB): truncated or overwritten pages are found here,
+            # not later as a TAGP silently computed from the rows that could still be read.
+            problems = [r[0] for r in db.execute("PRAGMA quick_check(3)").fetchall()]
+            if problems != ["ok"]:
+                raise _Damaged("; ".join(problems))
+            tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        except (sqlite3.DatabaseError, _Damaged) as e:
+            text = " ".join(str(e).split())[:200]
+            damaged = isinstance(e, _Damaged) or "malformed" in text
+            raise DataError(
+                f"results store is damaged ({text})" if damaged else f"not a broadbench results store ({text})",
+                where=where,
+                hint="nothing was read from it or written to it; restore a backup or give another --store PATH",
+            ) from None
+        if tables and not {"results", "meta"} <= tables:
+            raise DataError(
+                f"an SQLite file that is not a broadbench results store (tables: {', '.join(sorted(tables)[:5])})",
+                where=where,
+                hint="left unchanged; give another --store PATH",
+            )
+        if not tables and self.read_only:
+            raise DataError("results store is empty", where=where, hint="run `broadbench search` with this --store")
+        try:
+            if not self.read_only:
                 db.execute("PRAGMA journal_mode = WAL")
                 # NORMAL in WAL mode: a committed transaction survives a killed process (not a power cut).
                 db.execute("PRAGMA synchronous = NORMAL")
@@ -126,21 +159,35 @@ class ResultsStore:
                     for statement in filter(str.strip, _SCHEMA.split(";")):
                         db.execute(statement)
                     db.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)", (SCHEMA_VERSION,))
-                version = db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0]
-            except sqlite3.DatabaseError as e:
-                raise DataError(
-                    f"not a broadbench results store ({e})",
-                    where=str(self.path),
-                    hint="give another --store PATH or delete the file",
-                ) from None
-            if version != SCHEMA_VERSION:
-                raise DataError(
-                    f"results store has schema version {version}, this broadbench writes {SCHEMA_VERSION}",
-                    where=str(self.path),
-                    hint="use a new --store PATH",
-                )
-            self._db, self._pid = db, os.getpid()
-        return self._db
+            row = db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
+        except sqlite3.OperationalError as e:
+            raise DataError(
+                f"cannot write the results store ({e})",
+                where=where,
+                hint="give a writable --store PATH (results list/show and report only read it)",
+            ) from None
+        version = row[0] if row else None
+        if version != SCHEMA_VERSION:
+            raise DataError(
+                f"results store has schema version {version}, this broadbench writes {SCHEMA_VERSION}",
+                where=where,
+                hint="use a new --store PATH",
+            )
+        return db
+
+    def _connect(self) -> sqlite3.Connection:
+        if not self.read_only:
+            db = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT_S, isolation_level=None)
+        else:
+            uri = "file:" + urllib.parse.quote(str(self.path.absolute()))
+            try:
+                db = sqlite3.connect(uri + "?mode=ro", uri=True, timeout=BUSY_TIMEOUT_S, isolation_level=None)
+                db.execute("SELECT 1 FROM sqlite_master LIMIT 1").fetchall()
+            except sqlite3.OperationalError:
+                # A WAL store in a folder this process cannot write has no -shm to share: read it as a snapshot.
+                db = sqlite3.connect(uri + "?immutable=1", uri=True, isolation_level=None)
+        db.execute(f"PRAGMA busy_timeout = {int(BUSY_TIMEOUT_S * 1000)}")
+        return db
 
     def close(self) -> None:
         if self._db is not None and self._pid == os.getpid():
@@ -405,6 +452,10 @@ class _StoredTrial:
     name: str
     file_hash: str
     groups: tuple[str, ...]
+
+
+class _Damaged(Exception):
+    """quick_check found a problem."""
 
 
 class _transaction:
