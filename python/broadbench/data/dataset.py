@@ -19,6 +19,8 @@ LOAD_THREADS = 2
 
 FORMAT_DIRS = {"hdf5": "data_hdf5", "mat": "data_mat"}
 SUFFIXES = {"hdf5": (".hdf5", ".h5"), "mat": (".mat",)}
+_SAFE_NAME = re.compile(r"[A-Za-z0-9_\-][A-Za-z0-9_.\-]*")
+"""Trial names are file names inside the dataset folder: no separator, no leading dot (no '..')."""
 _FETCH_HINT = "run `broadbench data fetch`, or point --data / BROADBENCH_DATA at a BROAD folder"
 
 
@@ -67,20 +69,13 @@ class Dataset:
         root = resolve_data_dir(root)
         if not root.is_dir():
             raise DataError("dataset folder not found", where=str(root), hint=_FETCH_HINT)
-        index = _find_index(root)
-        try:
-            meta = json.loads(index.read_text(encoding="utf-8"))
-            raw_trials = meta["trials"]
-        except (json.JSONDecodeError, KeyError, TypeError) as e:
-            raise DataError(f"not a BROAD trials.json ({e})", where=str(index), hint=_FETCH_HINT) from None
-        groups = [Group(g["name"], int(g.get("level", 0)), g.get("category", "")) for g in meta.get("groups", [])]
+        groups, listed = _read_index(_find_index(root))
         known = {g.name for g in groups}
         entries = []
-        for name, info in raw_trials.items():
-            trial_groups = tuple(info.get("groups", []))
+        for name, description, trial_groups in listed:
             groups += [Group(g) for g in trial_groups if g not in known]
             known.update(trial_groups)
-            entries.append(TrialEntry(name, info.get("description", ""), trial_groups, _find_files(root, name)))
+            entries.append(TrialEntry(name, description, trial_groups, _find_files(root, name)))
         return cls(root, groups, entries)
 
     @property
@@ -157,6 +152,94 @@ class Dataset:
         # bad file (in dataset order) raises, as in a serial loop.
         with ThreadPoolExecutor(LOAD_THREADS) as pool:
             return list(pool.map(self.load, entries))
+
+
+def _read_index(index: Path) -> tuple[list[Group], list[tuple[str, str, tuple[str, ...]]]]:
+    """The groups and (name, description, groups) of every trial of a trials.json, each field checked
+    for its type: a wrong one is an error naming it, never a value read some other way (a string of
+    groups taken letter by letter)."""
+    where = str(index)
+
+    def bad(field: str, value, expected: str) -> DataError:
+        return DataError(f"'{field}' is {type(value).__name__} {_short(value)}, expected {expected}", where=where)
+
+    try:
+        meta = json.loads(index.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError as e:
+        raise DataError(
+            f"not UTF-8 text (byte {e.object[e.start]:#04x} at offset {e.start})", where=where, hint=_FETCH_HINT
+        ) from None
+    except json.JSONDecodeError as e:
+        raise DataError(
+            f"not a BROAD trials.json: not valid JSON ({e.msg} at line {e.lineno})", where=where, hint=_FETCH_HINT
+        ) from None
+    except OSError as e:
+        raise DataError(f"cannot read trials.json ({e.strerror})", where=where) from None
+    if not isinstance(meta, dict):
+        raise bad("trials.json", meta, "an object with 'trials' and 'groups'")
+    if "trials" not in meta:
+        raise DataError("not a BROAD trials.json (no 'trials')", where=where, hint=_FETCH_HINT)
+    raw_trials, raw_groups = meta["trials"], meta.get("groups", [])
+    if not isinstance(raw_trials, dict):
+        raise bad("trials", raw_trials, "an object of trial name → {description, groups}")
+    if not isinstance(raw_groups, list):
+        raise bad("groups", raw_groups, "a list of {name, level, category}")
+    groups = []
+    for i, g in enumerate(raw_groups):
+        ctx = f"groups[{i}]"
+        if not isinstance(g, dict):
+            raise bad(ctx, g, "an object {name, level, category}")
+        name, level, category = g.get("name"), g.get("level", 0), g.get("category", "")
+        if not isinstance(name, str) or not name:
+            raise bad(f"{ctx}.name", name, "a non-empty string")
+        if isinstance(level, bool) or not isinstance(level, int):
+            raise bad(f"{ctx}.level", level, "an integer")
+        if not isinstance(category, str):
+            raise bad(f"{ctx}.category", category, "a string")
+        groups.append(Group(name, level, category))
+    trials = []
+    for name, info in raw_trials.items():
+        ctx = f"trials.{name}"
+        check_trial_name(name, where)
+        if not isinstance(info, dict):
+            raise bad(ctx, info, "an object {description, groups}")
+        description, trial_groups = info.get("description", ""), info.get("groups", [])
+        if not isinstance(description, str):
+            raise bad(f"{ctx}.description", description, "a string")
+        if not isinstance(trial_groups, list) or not all(isinstance(g, str) for g in trial_groups):
+            raise bad(f"{ctx}.groups", trial_groups, "a list of group names")
+        trials.append((name, description, tuple(trial_groups)))
+    return groups, trials
+
+
+def check_trial_name(name, where: str) -> str:
+    """A trial name is a file name inside the dataset folder: it must not escape it or hide."""
+    if not isinstance(name, str) or not _SAFE_NAME.fullmatch(name):
+        raise DataError(
+            f"trial name {_short(name)} is not a plain file name",
+            where=where,
+            hint="use letters, digits, '_', '-' and '.' (no path separator, no leading '.')",
+        )
+    return name
+
+
+def check_unique_names(names: list[str], where: str) -> None:
+    """Two trials must not share a file, also on a case-insensitive file system."""
+    seen: dict[str, str] = {}
+    for name in names:
+        other = seen.setdefault(name.casefold(), name)
+        if other is not name:
+            raise DataError(
+                f"trial names '{other}' and '{name}' name the same file"
+                + (" on a case-insensitive file system" if other != name else ""),
+                where=where,
+                hint="give every trial its own name",
+            )
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _find_index(root: Path) -> Path:

@@ -73,47 +73,94 @@ def file_sha256(path: Path) -> str:
     return h.hexdigest()
 
 
+RATE_RANGE_HZ = (1.0, 100_000.0)
+"""Sampling rates accepted (BROAD: 285.7 Hz): outside, a rate is a unit mix-up (kHz, a period in s), not a rate."""
+
+
+def scalar_field(value, field: str, where: str, hint: str = _FETCH_HINT) -> float:
+    """One number from a field that must hold exactly one (HDF5 attribute or dataset, MAT 1×1 matrix)."""
+    a = np.asarray(value)
+    if a.dtype.kind not in "iuf" or a.size != 1:
+        shown = f"{a.reshape(-1)[0]!r}" if a.size == 1 else f"{a.size} values"
+        raise DataError(f"field '{field}' is {shown} (dtype {a.dtype}), expected one number", where=where, hint=hint)
+    return float(a.reshape(-1)[0])
+
+
+def check_rate(rate: float, where: str) -> float:
+    lo, hi = RATE_RANGE_HZ
+    if not (np.isfinite(rate) and lo <= rate <= hi):
+        raise DataError(
+            f"sampling_rate is {rate:g} Hz, outside {lo:g}–{hi:g} Hz", where=where, hint="give the rate in Hz"
+        )
+    return rate
+
+
+def _text(value) -> str:
+    if isinstance(value, bytes):
+        return value.decode("utf-8", errors="replace")
+    a = np.asarray(value)
+    return str(a.reshape(-1)[0]) if a.size else ""
+
+
 def _read_hdf5(path: Path) -> tuple[dict[str, np.ndarray], float, str]:
     import h5py
 
+    where = str(path)
     try:
         with h5py.File(path, "r") as f:
             arrays = {}
             for name in FIELDS:
                 if name not in f:
-                    raise DataError(f"field '{name}' is missing", where=str(path), hint=_FETCH_HINT)
+                    raise DataError(f"field '{name}' is missing", where=where, hint=_FETCH_HINT)
+                if not isinstance(f[name], h5py.Dataset):
+                    raise DataError(
+                        f"field '{name}' is an HDF5 group, expected a dataset", where=where, hint=_FETCH_HINT
+                    )
                 arrays[name] = f[name][()]
             if "sampling_rate" not in f.attrs:
-                raise DataError("attribute 'sampling_rate' is missing", where=str(path), hint=_FETCH_HINT)
-            rate = float(np.asarray(f.attrs["sampling_rate"]).reshape(-1)[0])
-            info = f.attrs.get("info", "")
-            return arrays, rate, info.decode() if isinstance(info, bytes) else str(info)
+                raise DataError("attribute 'sampling_rate' is missing", where=where, hint=_FETCH_HINT)
+            rate = scalar_field(f.attrs["sampling_rate"], "sampling_rate", where)
+            return arrays, rate, _text(f.attrs.get("info", ""))
     except DataError:
         raise
-    except (OSError, KeyError, ValueError) as e:
-        raise DataError(f"not a readable HDF5 file ({e})", where=str(path), hint=_FETCH_HINT) from None
+    except (OSError, KeyError, ValueError, TypeError) as e:
+        raise DataError(f"not a readable HDF5 file ({e})", where=where, hint=_FETCH_HINT) from None
+
+
+def loadmat(path: Path, hint: str = _FETCH_HINT) -> dict:
+    """``scipy.io.loadmat`` with one-line errors: an empty file, MAT v7.3 (HDF5 inside), anything unreadable."""
+    import scipy.io
+    from scipy.io.matlab import MatReadError
+
+    where = str(path)
+    if path.stat().st_size == 0:
+        raise DataError("empty file (0 bytes)", where=where, hint=hint)
+    try:
+        return scipy.io.loadmat(path)
+    except NotImplementedError:  # scipy reads MAT v4–v7; v7.3 is HDF5 inside
+        raise DataError(
+            "MAT v7.3 file, which is HDF5 inside and not read as MAT",
+            where=where,
+            hint="use the HDF5 copy (data_hdf5/), or save it in MATLAB as v5/v7 with save(..., '-v7')",
+        ) from None
+    except (OSError, ValueError, TypeError, EOFError, MatReadError) as e:
+        raise DataError(f"not a readable MAT v5 file ({e})", where=where, hint=hint) from None
 
 
 def _read_mat(path: Path) -> tuple[dict[str, np.ndarray], float, str]:
-    import scipy.io
-
-    try:
-        mat = scipy.io.loadmat(path)
-    except (OSError, ValueError, TypeError, EOFError) as e:
-        raise DataError(f"not a readable MAT v5 file ({e})", where=str(path), hint=_FETCH_HINT) from None
-    for name in FIELDS + ("sampling_rate",):
+    where = str(path)
+    mat = loadmat(path)
+    for name in (*FIELDS, "sampling_rate"):
         if name not in mat:
-            raise DataError(f"field '{name}' is missing", where=str(path), hint=_FETCH_HINT)
+            raise DataError(f"field '{name}' is missing", where=where, hint=_FETCH_HINT)
     arrays = {name: mat[name] for name in FIELDS}
     arrays["movement"] = np.asarray(arrays["movement"]).reshape(-1)
-    info = mat.get("info", np.array([""]))
-    return arrays, float(np.asarray(mat["sampling_rate"]).reshape(-1)[0]), str(np.asarray(info).reshape(-1)[0])
+    return arrays, scalar_field(mat["sampling_rate"], "sampling_rate", where), _text(mat.get("info", np.array([""])))
 
 
 def validate_arrays(arrays: dict[str, np.ndarray], rate: float, where: str) -> dict[str, np.ndarray]:
     """Checks shapes, dtypes and values; returns float64 / bool contiguous copies."""
-    if not (np.isfinite(rate) and rate > 0):
-        raise DataError(f"sampling_rate is {rate}, expected a positive rate in Hz", where=where)
+    check_rate(rate, where)
     n = None
     out: dict[str, np.ndarray] = {}
     for name in FIELDS:
@@ -135,6 +182,8 @@ def validate_arrays(arrays: dict[str, np.ndarray], rate: float, where: str) -> d
         elif len(a) != n:
             raise DataError(f"field '{name}' has {len(a)} samples, expected {n} like imu_gyr", where=where)
         out[name] = a
+    if n == 0:
+        raise DataError("the trial has no samples (every field has 0 rows)", where=where, hint=_FETCH_HINT)
     for name in IMU_FIELDS:
         bad = ~np.isfinite(out[name]).all(axis=1)
         if bad.any():

@@ -26,6 +26,7 @@ rotated into ENU.
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -33,6 +34,8 @@ import numpy as np
 
 from broadbench.atomic import atomic_write
 from broadbench.data import load_trial
+from broadbench.data.dataset import check_trial_name, check_unique_names
+from broadbench.data.trial import check_rate, loadmat, scalar_field
 from broadbench.errors import DataError
 from broadbench.frames import quat_rotate
 from broadbench.prep.align import AlignResult, align
@@ -77,46 +80,53 @@ class SyncedRecording:
 
 def _read_fields(path: Path, names: tuple[str, ...]) -> tuple[dict[str, np.ndarray], float]:
     suffix = path.suffix.lower()
+    where = str(path)
     if not path.is_file():
-        raise DataError("file not found", where=str(path))
+        raise DataError("file not found", where=where)
     try:
         if suffix in (".hdf5", ".h5"):
             import h5py
 
             with h5py.File(path, "r") as f:
+                for n in (*names, "sampling_rate"):
+                    if n in f and not isinstance(f[n], h5py.Dataset):
+                        raise DataError(
+                            f"field '{n}' is an HDF5 group, expected a dataset", where=where, hint=_RAW_HINT
+                        )
                 raw = {n: f[n][()] for n in names if n in f}
                 rate = f.attrs.get("sampling_rate", f["sampling_rate"][()] if "sampling_rate" in f else None)
         elif suffix == ".mat":
-            import scipy.io
-
-            m = scipy.io.loadmat(path)
+            m = loadmat(path, _RAW_HINT)
             raw, rate = {n: m[n] for n in names if n in m}, m.get("sampling_rate")
         elif suffix == ".npz":
-            with np.load(path) as z:
+            with np.load(path, allow_pickle=False) as z:
                 raw, rate = {n: z[n] for n in names if n in z}, z["sampling_rate"] if "sampling_rate" in z else None
         else:
-            raise DataError(f"unknown recording file type '{suffix}'", where=str(path), hint="use .hdf5, .mat or .npz")
+            raise DataError(f"unknown recording file type '{suffix}'", where=where, hint="use .hdf5, .mat or .npz")
     except DataError:
         raise
-    except (OSError, KeyError, ValueError, TypeError) as e:
-        raise DataError(f"not a readable recording ({e})", where=str(path), hint=_RAW_HINT) from None
+    except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile) as e:
+        raise DataError(f"not a readable recording ({e})", where=where, hint=_RAW_HINT) from None
     for n in names:
         if n not in raw:
-            raise DataError(f"field '{n}' is missing", where=str(path), hint=_RAW_HINT)
+            raise DataError(f"field '{n}' is missing", where=where, hint=_RAW_HINT)
     if rate is None:
-        raise DataError("field 'sampling_rate' is missing", where=str(path), hint=_RAW_HINT)
-    rate = float(np.asarray(rate, float).reshape(-1)[0])
-    if not (np.isfinite(rate) and rate > 0):
-        raise DataError(f"sampling_rate is {rate}, expected a positive rate in Hz", where=str(path))
+        raise DataError("field 'sampling_rate' is missing", where=where, hint=_RAW_HINT)
+    rate = check_rate(scalar_field(rate, "sampling_rate", where, _RAW_HINT), where)
     out = {}
-    for n, width in zip(names, [4 if n == "opt_quat" else 3 for n in names]):
-        a = np.asarray(raw[n], float)
+    for n in names:
+        width = 4 if n == "opt_quat" else 3
+        a = np.asarray(raw[n])
         if a.ndim != 2 or a.shape[1] != width:
-            raise DataError(f"field '{n}' has shape {a.shape}, expected (N, {width})", where=str(path), hint=_RAW_HINT)
-        out[n] = np.ascontiguousarray(a)
+            raise DataError(f"field '{n}' has shape {a.shape}, expected (N, {width})", where=where, hint=_RAW_HINT)
+        if a.dtype.kind not in "iuf":  # complex or text would be cast with a warning, or not at all
+            raise DataError(f"field '{n}' has dtype {a.dtype}, expected real numbers", where=where, hint=_RAW_HINT)
+        if len(a) == 0:
+            raise DataError(f"field '{n}' has no samples", where=where, hint=_RAW_HINT)
+        out[n] = np.ascontiguousarray(a, dtype=float)
     if len({len(a) for a in out.values()}) != 1:
         raise DataError(
-            "fields have different lengths: " + ", ".join(f"{n} {len(a)}" for n, a in out.items()), where=str(path)
+            "fields have different lengths: " + ", ".join(f"{n} {len(a)}" for n, a in out.items()), where=where
         )
     return out, rate
 
@@ -258,10 +268,22 @@ def build(config: str | Path | dict, out_dir: str | Path, formats: tuple[str, ..
     trials_cfg = key(cfg, "trials", "the configuration")
     if not isinstance(trials_cfg, list) or not trials_cfg:
         raise DataError("'trials' must be a non-empty list", where=where)
+    # Every name is checked before the first (slow) synchronization: a bad one fails at once.
+    for i, t in enumerate(trials_cfg):
+        ctx = f"trial {i + 1}"
+        check_trial_name(key(t, "name", ctx), f"{where}: {ctx}")
+        for entry, kind in (("description", str), ("groups", list)):
+            if entry in t and not isinstance(t[entry], kind):
+                raise DataError(
+                    f"'{entry}' of {ctx} is {type(t[entry]).__name__}, expected a {kind.__name__}", where=where
+                )
+        if not all(isinstance(g, str) for g in t.get("groups", [])):
+            raise DataError(f"'groups' of {ctx} must be a list of group names", where=where)
+    check_unique_names([t["name"] for t in trials_cfg], where)
     records, built = [], []
     for i, t in enumerate(trials_cfg):
         ctx = f"trial {i + 1}"
-        name = str(key(t, "name", ctx))
+        name = t["name"]
         spec = t.get("alignment", cfg.get("alignment"))
         if spec is None:
             raise DataError(

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from broadbench.atomic import atomic_write
-from broadbench.data.dataset import FORMAT_DIRS
+from broadbench.data.dataset import FORMAT_DIRS, check_trial_name, check_unique_names
 from broadbench.data.trial import Trial, validate_arrays
 from broadbench.errors import DataError
 
@@ -108,6 +108,9 @@ def write_dataset(
 ) -> dict[str, list[Path]]:
     """Writes trials and their index in BROAD's folder layout; returns the files per format."""
     root = Path(root)
+    for r in records:
+        check_trial_name(r.name, "trial names")
+    check_unique_names([r.name for r in records], "trial names")
     unknown = [f for f in formats if f not in FORMATS]
     if unknown:
         raise DataError(f"unknown format '{unknown[0]}'", where="formats", hint="use hdf5 and/or mat")
