@@ -83,7 +83,10 @@ def run(argv: list[str] | None = None) -> int:
         err_console.print("interrupted — results stored so far are kept; run the same command to resume")
         return 130
     except _USAGE_ERRORS as e:
-        e.show()
+        # A missing command: the help is already printed (typer's rich help goes to stdout); exit 2 so a
+        # script whose command came out empty notices.
+        if type(e).__name__ != "NoArgsIsHelpError":
+            e.show()
         return e.exit_code
     except Exception as e:
         if _state["debug"]:

@@ -12,6 +12,7 @@ import csv
 import hashlib
 import os
 import urllib.error
+import urllib.parse
 import urllib.request
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -144,6 +145,11 @@ def fetch(
     dest = Path(dest)
     base_url = base_url or os.environ.get(BASE_URL_ENV) or DEFAULT_BASE_URL
     base_url = base_url if base_url.endswith("/") else base_url + "/"
+    parts = urllib.parse.urlsplit(base_url)
+    if parts.scheme not in ("http", "https", "file") or not (parts.netloc or parts.scheme == "file"):
+        raise FetchError(
+            f"--base-url '{base_url}' is not an http(s):// or file:// URL", hint="e.g. https://example.org/broad/"
+        )
     report = FetchReport(dest)
     for entry in select_entries(manifest or load_manifest(), formats, trials):
         target = dest / entry.path
