@@ -348,7 +348,9 @@ def test_mutated_valid_command_lines_never_show_a_traceback(data, valid_lines, c
 def test_subprocess_exit_codes_and_stderr(argv, rc, says, cli_env):
     """The installed entry point, as a shell sees it: exit code and stderr (no in-process shortcuts)."""
     exe = Path(sys.executable).with_name("broadbench")
-    proc = subprocess.run([str(exe), *argv], capture_output=True, text=True, timeout=120, env=os.environ.copy())
+    proc = subprocess.run(
+        [str(exe), *argv], capture_output=True, text=True, timeout=120, env=os.environ.copy(), check=False
+    )
     assert proc.returncode == rc, proc.stderr
     assert says in proc.stderr and "Traceback" not in proc.stderr
 

@@ -23,7 +23,7 @@ def _open(store: Path) -> ResultsStore:
         raise DataError(
             "results store not found", where=str(store), hint="run `broadbench search` first, or give --store PATH"
         )
-    return ResultsStore(store)
+    return ResultsStore(store, read_only=True)  # these verbs only read: a store on a read-only medium works
 
 
 @app.command("list")

@@ -227,14 +227,15 @@ def check_unique_names(names: list[str], where: str) -> None:
     """Two trials must not share a file, also on a case-insensitive file system."""
     seen: dict[str, str] = {}
     for name in names:
-        other = seen.setdefault(name.casefold(), name)
-        if other is not name:
+        other = seen.get(name.casefold())
+        if other is not None:
             raise DataError(
                 f"trial names '{other}' and '{name}' name the same file"
                 + (" on a case-insensitive file system" if other != name else ""),
                 where=where,
                 hint="give every trial its own name",
             )
+        seen[name.casefold()] = name
 
 
 def _short(value) -> str:

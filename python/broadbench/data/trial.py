@@ -81,7 +81,7 @@ def scalar_field(value, field: str, where: str, hint: str = _FETCH_HINT) -> floa
     """One number from a field that must hold exactly one (HDF5 attribute or dataset, MAT 1×1 matrix)."""
     a = np.asarray(value)
     if a.dtype.kind not in "iuf" or a.size != 1:
-        shown = f"{a.reshape(-1)[0]!r}" if a.size == 1 else f"{a.size} values"
+        shown = f"{a.reshape(-1)[0].item()!r}" if a.size == 1 else f"{a.size} values"
         raise DataError(f"field '{field}' is {shown} (dtype {a.dtype}), expected one number", where=where, hint=hint)
     return float(a.reshape(-1)[0])
 

@@ -133,6 +133,12 @@ class ResultsStore:
             if problems != ["ok"]:
                 raise _Damaged("; ".join(problems))
             tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        except sqlite3.OperationalError as e:  # locked, unreadable, or a read-only medium opened for writing
+            raise DataError(
+                f"cannot open the results store ({e})",
+                where=where,
+                hint="check its permissions; on a read-only medium only results list/show and report can read it",
+            ) from None
         except (sqlite3.DatabaseError, _Damaged) as e:
             text = " ".join(str(e).split())[:200]
             damaged = isinstance(e, _Damaged) or "malformed" in text
