@@ -18,13 +18,13 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from conftest import synthetic_fields, write_broad_hdf5
 
 from broadbench.cli.main import run
 from broadbench.data import Dataset, load_trial
 from broadbench.errors import DataError
 from broadbench.prep.write import TrialRecord, write_dataset
 from broadbench.store import ResultsStore
+from conftest import synthetic_fields, write_broad_hdf5
 
 BROADBENCH = str(Path(sys.executable).with_name("broadbench"))
 
