@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Annotated
 
@@ -12,7 +11,7 @@ from broadbench import trials_note
 from broadbench.cli.options import DataOpt, JsonOpt, TrialsOpt, VariantOpt
 from broadbench.cli.output import console, err_console, print_json, print_table
 from broadbench.data import Dataset
-from broadbench.execution.engine import check_scheduler
+from broadbench.execution.engine import MAX_JOBS, check_jobs, check_scheduler, check_timeout
 from broadbench.metrics import METRICS, Metric
 from broadbench.search import SearchSummary, search
 from broadbench.search.leaderboard import Leaderboard, leaderboard
@@ -28,7 +27,6 @@ GridOpt = Annotated[
         help="NAME=START:STOP:STEP, NAME=V1,V2,... or NAME=log:START:STOP:N (repeatable; default: the algorithm's grid)",
     ),
 ]
-MAX_JOBS = 4 * (os.cpu_count() or 1)
 MAX_BOOTSTRAP = 10_000
 """The bootstrap holds resamples × candidate settings means (10⁴ × the 4100 Mahony settings: 330 MB)."""
 JobsOpt = Annotated[
@@ -36,12 +34,18 @@ JobsOpt = Annotated[
     typer.Option(
         "--jobs",
         "-j",
-        min=1,
-        max=MAX_JOBS,
         help=f"processes for Python algorithms, 1–{MAX_JOBS} (4 per core; Rust kernels use all cores)",
     ),
 ]
 SchedulerOpt = Annotated[str | None, typer.Option("--scheduler", help="run on a Dask cluster, tcp://HOST:PORT")]
+TimeoutOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--timeout",
+        help="seconds a Python algorithm may take per setting×trial cell; an overrun cell is stopped and stored "
+        "as failed",
+    ),
+]
 SeedOpt = Annotated[int, typer.Option("--seed", min=0, help="seed of the bootstrap and the optimiser (≥ 0)")]
 BootstrapOpt = Annotated[
     int,
@@ -56,8 +60,12 @@ def register(app: typer.Typer) -> None:
     app.command("leaderboard")(leaderboard_)
 
 
-def selection(data, trials, store: Path, jobs: int, scheduler: str | None, json: bool) -> tuple[list, dict]:
+def selection(
+    data, trials, store: Path, jobs: int, scheduler: str | None, json: bool, timeout: float | None = None
+) -> tuple[list, dict]:
     """The selected trials and the engine options every benchmark verb shares."""
+    check_jobs(jobs)
+    check_timeout(timeout)
     if scheduler is not None:
         scheduler = check_scheduler(scheduler)
     ds = Dataset.open(data)
@@ -69,6 +77,7 @@ def selection(data, trials, store: Path, jobs: int, scheduler: str | None, json:
         "progress": not json and err_console.is_terminal,
         "groups": ds.groups,
         "n_trials_total": ds.n_total,
+        "timeout_s": timeout,
     }
 
 
@@ -93,12 +102,13 @@ def search_(
     store: StoreOpt = Path(DEFAULT_STORE),
     jobs: JobsOpt = 1,
     scheduler: SchedulerOpt = None,
+    timeout: TimeoutOpt = None,
     data: DataOpt = None,
     trials: TrialsOpt = None,
     json: JsonOpt = False,
 ) -> None:
     """TAGP and ITOP by parameter search, with groups, cross-validated TAGP and a bootstrap CI."""
-    selected, options = selection(data, trials, store, jobs, scheduler, json)
+    selected, options = selection(data, trials, store, jobs, scheduler, json, timeout)
     summary = search(
         selected,
         algorithm,
@@ -142,12 +152,13 @@ def leaderboard_(
     store: StoreOpt = Path(DEFAULT_STORE),
     jobs: JobsOpt = 1,
     scheduler: SchedulerOpt = None,
+    timeout: TimeoutOpt = None,
     data: DataOpt = None,
     trials: TrialsOpt = None,
     json: JsonOpt = False,
 ) -> None:
     """Every algorithm over its default grid: TAGP, ITOP, CV TAGP and CI, and TAGP per group."""
-    selected, options = selection(data, trials, store, jobs, scheduler, json)
+    selected, options = selection(data, trials, store, jobs, scheduler, json, timeout)
     board = leaderboard(
         selected,
         algorithms,

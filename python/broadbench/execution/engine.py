@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 import re
-import signal
 from collections.abc import Iterator
-from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, ThreadPoolExecutor, wait
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
 
@@ -17,6 +17,7 @@ from broadbench.algorithms import get
 from broadbench.data.dataset import Group
 from broadbench.errors import SelectionError
 from broadbench.evaluation import MISSING, OK, GridResult, expand_grid
+from broadbench.execution.pool import WorkerPool
 from broadbench.execution.worker import Chunk, ChunkResult, TrialRef, prime, run_chunk
 from broadbench.store import ResultsStore
 
@@ -28,6 +29,8 @@ KERNEL_LANES = 64
 """Settings per chunk are a multiple of this: the f32 Rust kernels step four 16-lane AVX-512 registers
 (64 settings) at once, and a smaller chunk leaves registers idle (a chunk of 16 runs ~2× slower)."""
 DASK_CONNECT_TIMEOUT_S = 10.0
+MAX_JOBS = 4 * (os.cpu_count() or 1)
+"""More worker processes than this only contend for the cores (and each holds a copy of what it loads)."""
 MAX_CELLS = 5_000_000
 """Settings × trials one run may hold: its result arrays take ~60 bytes a cell (300 MB here), and at the
 Rust kernels' ~1 s per 10⁴ cells on the paper's trials it is hours of work (the paper's Mahony grid on 39
@@ -107,11 +110,6 @@ def _store(store: ResultsStore, result: ChunkResult, version: str) -> None:
     )
 
 
-def _ignore_sigint() -> None:
-    # The parent handles Ctrl-C (stores what is done, then stops); workers just die with it.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 @contextmanager
 def _progress(enabled: bool, total: int, label: str) -> Iterator:
     if not enabled or total == 0:
@@ -152,7 +150,8 @@ def run_grid(
     progress: bool = False,
     groups: list[Group] = (),
     n_trials_total: int | None = None,
-    pool: Executor | None = None,
+    pool: WorkerPool | None = None,
+    timeout_s: float | None = None,
 ) -> RunResult:
     """Every setting of ``grid`` on every trial, computing only what ``store`` lacks.
 
@@ -161,14 +160,16 @@ def run_grid(
     runs on that Dask cluster and workers load the trials by path. Each finished chunk is written to
     the store in one transaction, so an interrupted run resumes where it stopped. ``pool`` (from
     :func:`worker_pool`) reuses one pool across calls, as an optimiser's many small steps want.
+    ``timeout_s`` bounds each cell of a Python algorithm: one that overruns is stopped and stored as failed
+    (so are the cells of a worker process that dies).
     """
     algo = get(algorithm)
     variant, _ = algo.resolve(variant, {})
-    if jobs < 1:
-        raise SelectionError(f"--jobs {jobs} is not a positive number of processes", hint="e.g. --jobs 4")
+    check_jobs(jobs)
     if scheduler:
         scheduler = check_scheduler(scheduler)
     check_cells(grid, len(trials))
+    check_timeout(timeout_s)
     settings = [algo.resolve(variant, s)[1] for s in expand_grid(grid)]
     # Without a file, an in-memory store keeps the one code path (and dedups repeated settings).
     store = store if store is not None else ResultsStore(":memory:")
@@ -193,17 +194,26 @@ def run_grid(
             _run_dask(scheduler, todo, land)
         elif fused:
             _overlapped(chunks, trials, land)
-        elif jobs == 1 or len(chunks) <= 1:
+        elif pool is not None:
+            pool.run(todo, land)
+        elif (jobs == 1 or len(chunks) <= 1) and timeout_s is None and algo.runs_in != "plugin":
             for chunk, _, tcols in chunks:
                 land(run_chunk(chunk, [trials[j] for j in tcols]))
-        elif pool is not None:
-            _drain(pool, todo, land)
         else:
-            with worker_pool(jobs, trials) as fresh:
-                _drain(fresh, todo, land)
+            # A plugin runs in worker processes even with one job: one that crashes fails its cells alone.
+            with worker_pool(jobs, trials, timeout_s) as fresh:
+                fresh.run(todo, land)
 
     found.n_trials_total = n_trials_total or _total(trials)
     return RunResult(found, n_missing, len(settings) * len(trials) - n_missing)
+
+
+def check_jobs(jobs: int) -> int:
+    if not 1 <= jobs <= MAX_JOBS:
+        raise SelectionError(
+            f"--jobs {jobs} is not a number of processes from 1 to {MAX_JOBS} (4 per CPU core)", hint="e.g. --jobs 2"
+        )
+    return jobs
 
 
 def check_cells(grid, n_trials: int) -> None:
@@ -224,11 +234,17 @@ def _total(trials: list) -> int:
 
 
 @contextmanager
-def worker_pool(jobs: int, trials: list) -> Iterator[Executor]:
-    """A process pool whose forked workers inherit the already loaded ``trials``."""
+def worker_pool(jobs: int, trials: list, timeout_s: float | None = None) -> Iterator[WorkerPool]:
+    """Worker processes, forked so that they inherit the already loaded ``trials``."""
     prime(trials)
-    with ProcessPoolExecutor(max_workers=jobs, initializer=_ignore_sigint) as pool:
+    with WorkerPool(check_jobs(jobs), check_timeout(timeout_s)) as pool:
         yield pool
+
+
+def check_timeout(timeout_s: float | None) -> float | None:
+    if timeout_s is not None and not (math.isfinite(timeout_s) and timeout_s > 0):
+        raise SelectionError(f"--timeout {timeout_s} is not a positive number of seconds", hint="e.g. --timeout 60")
+    return timeout_s
 
 
 def _overlapped(chunks: list[tuple[Chunk, list[int], list[int]]], trials: list, land) -> None:
@@ -243,19 +259,6 @@ def _overlapped(chunks: list[tuple[Chunk, list[int], list[int]]], trials: list, 
             pending = running
         if pending is not None:
             land(pending.result())
-
-
-def _drain(pool: Executor, chunks: list[Chunk], land) -> None:
-    pending = {pool.submit(run_chunk, c) for c in chunks}
-    try:
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for f in done:
-                land(f.result())
-    except BaseException:
-        for f in pending:
-            f.cancel()
-        raise
 
 
 _ADDRESS = re.compile(r"(?:(tcp|tls|ws|wss|ucx)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})")

@@ -81,6 +81,7 @@ def search(
     seed: int = 0,
     objective: Metric | str | None = None,
     n_bootstrap: int = N_BOOTSTRAP,
+    timeout_s: float | None = None,
 ) -> SearchSummary:
     """TAGP, ITOP, objectives, groups, CV and CI of one algorithm variant on ``trials``.
 
@@ -109,14 +110,16 @@ def search(
         "progress": progress,
         "groups": list(groups),
         "n_trials_total": n_trials_total,
+        "timeout_s": timeout_s,
     }
     runner = _Runner(trials, algorithm, variant, store if store is not None else ResultsStore(":memory:"), options)
     # A 6D estimate starts from an arbitrary heading: its heading and total errors say nothing.
     info: dict = {"objective": objective.value, "heading_meaningful": not algo.heading_meaningless(variant)}
     with ExitStack() as stack:
-        if jobs > 1 and scheduler is None and algo.grid_kernel is None:
+        isolated = jobs > 1 or timeout_s is not None or algo.runs_in == "plugin"
+        if isolated and scheduler is None and algo.grid_kernel is None:
             # One pool for every step of the search, not one per optimiser step.
-            options["pool"] = stack.enter_context(worker_pool(jobs, trials))
+            options["pool"] = stack.enter_context(worker_pool(jobs, trials, timeout_s))
         if optimize:
             info.update(
                 mode="optimize", **_optimize(runner, algo, grid_items, budget or DEFAULT_BUDGET, seed, objective)

@@ -1,0 +1,155 @@
+"""Worker processes for Python algorithms that know which chunk each of them holds.
+
+A ``concurrent.futures`` process pool breaks as a whole when one worker dies (a plugin's ``os._exit``, a
+segfault in C code), cannot stop one overrunning task, and leaves its workers running when the parent is
+killed. Here each worker runs one chunk at a time and the parent waits on every worker's pipe and process
+sentinel: a worker that dies fails exactly its chunk, with the exit status as the reason, and is replaced;
+a chunk that overruns the per-cell timeout is killed the same way; and every worker exits on its own
+within a second of its parent's death (it watches its parent's pid), SIGKILL included.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Iterable
+from multiprocessing.connection import wait
+
+from broadbench.evaluation import FAILED, _reason
+from broadbench.execution.worker import Chunk, ChunkResult, run_chunk
+
+PARENT_POLL_S = 0.5
+"""How often a worker checks that its parent is alive."""
+
+
+def failed_result(chunk: Chunk, reason: str) -> ChunkResult:
+    n = chunk.n_cells
+    nan = float("nan")
+    return ChunkResult(chunk, [(nan, nan, nan)] * n, [FAILED] * n, [reason] * n, [nan] * n)
+
+
+def _exit_reason(exitcode: int | None) -> str:
+    if exitcode is not None and exitcode < 0:
+        try:
+            name = signal.Signals(-exitcode).name
+        except ValueError:
+            name = f"signal {-exitcode}"
+        return f"the worker process running it was killed by {name}"
+    return f"the worker process running it exited with code {exitcode} (os._exit or a crash in the algorithm)"
+
+
+def _watch_parent(parent: int) -> None:
+    while True:
+        time.sleep(PARENT_POLL_S)
+        if os.getppid() != parent:  # re-parented: the parent is gone, and nobody will read our results
+            os._exit(1)
+
+
+def _serve(conn, parent: int) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and then stops us
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+    while True:
+        try:
+            chunk = conn.recv()
+        except (EOFError, OSError):
+            os._exit(0)
+        try:
+            result = run_chunk(chunk)
+        except BaseException as e:  # noqa: BLE001 - sys.exit, MemoryError, anything a plugin's import raises
+            result = failed_result(chunk, _reason(e))
+        try:
+            conn.send(result)
+        except (OSError, ValueError):
+            os._exit(1)
+
+
+class _Worker:
+    def __init__(self, ctx):
+        self.conn, child = ctx.Pipe()
+        self.process = ctx.Process(target=_serve, args=(child, os.getpid()), daemon=True)
+        self.process.start()
+        child.close()
+        self.chunk: Chunk | None = None
+        self.deadline = float("inf")
+
+    def stop(self) -> None:
+        if self.process.is_alive():
+            self.process.kill()
+        self.process.join(5)
+        self.conn.close()
+
+
+class WorkerPool:
+    """``jobs`` forked worker processes (they inherit the trials loaded before the pool starts)."""
+
+    def __init__(self, jobs: int, timeout_s: float | None = None):
+        self.jobs, self.timeout_s = jobs, timeout_s
+        self._ctx = multiprocessing.get_context("fork")
+        self._workers: list[_Worker] = []
+
+    def __enter__(self) -> WorkerPool:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        for w in self._workers:
+            w.stop()
+        self._workers.clear()
+
+    def _budget(self, chunk: Chunk) -> float:
+        return float("inf") if self.timeout_s is None else self.timeout_s * chunk.n_cells
+
+    def run(self, chunks: Iterable[Chunk], land: Callable[[ChunkResult], None]) -> None:
+        """Runs every chunk, calling ``land`` with each result (in this process) as it arrives."""
+        todo = deque(chunks)
+        while len(self._workers) < min(self.jobs, len(todo)):
+            self._workers.append(_Worker(self._ctx))
+        try:
+            while True:
+                for w in self._workers:
+                    if w.chunk is None and todo:
+                        w.chunk = todo.popleft()
+                        w.deadline = time.monotonic() + self._budget(w.chunk)
+                        try:
+                            w.conn.send(w.chunk)
+                        except OSError:
+                            pass  # died idle: its sentinel is ready, and the chunk fails below
+                busy = [w for w in self._workers if w.chunk is not None]
+                if not busy:
+                    return
+                timeout = min(3600.0, max(0.0, min(w.deadline for w in busy) - time.monotonic()))
+                ready = set(wait([w.conn for w in busy] + [w.process.sentinel for w in busy], timeout))
+                for w in busy:
+                    if w.conn in ready:
+                        try:
+                            result = w.conn.recv()
+                        except (EOFError, OSError):
+                            result = None
+                        if result is not None:
+                            w.chunk = None
+                            land(result)
+                            continue
+                    died = w.conn in ready or w.process.sentinel in ready
+                    if died or time.monotonic() >= w.deadline:
+                        self._replace(w, land, overran=not died)
+        except BaseException:
+            self.close()
+            raise
+
+    def _replace(self, w: _Worker, land: Callable[[ChunkResult], None], overran: bool) -> None:
+        """Fails the chunk of a worker that died or overran, and starts a fresh worker in its place."""
+        chunk = w.chunk
+        w.stop()
+        reason = (
+            f"timed out after {self.timeout_s:g} s per cell; its worker process was stopped"
+            if overran
+            else _exit_reason(w.process.exitcode)
+        )
+        self._workers[self._workers.index(w)] = _Worker(self._ctx)
+        land(failed_result(chunk, reason))
