@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 
 from broadbench.algorithms import catalog
 from broadbench.cli.options import JsonOpt
@@ -51,4 +52,4 @@ def algorithms(
         caption="* 6D variant: heading is relative to an arbitrary start, heading/total errors are shown as —",
     )
     for name, reason in cat.broken.items():
-        console.print(f"[yellow]plugin {name} failed to load:[/yellow] {reason}", highlight=False)
+        console.print(f"[yellow]plugin {escape(name)} failed to load:[/yellow] {escape(reason)}", highlight=False)

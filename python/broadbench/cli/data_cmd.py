@@ -6,6 +6,7 @@ from enum import Enum
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 
 from broadbench import trials_note
 from broadbench.cli.options import DataOpt, JsonOpt, TrialsOpt
@@ -76,10 +77,10 @@ def info(
         print_json(summaries[0] if len(summaries) == 1 else summaries)
         return
     for s in summaries:
-        console.print(f"[bold]{s['name']}[/bold]  {s['description']}")
-        console.print(f"  groups:   {', '.join(s['groups'])}")
+        console.print(f"[bold]{escape(s['name'])}[/bold]  {escape(s['description'])}")
+        console.print(f"  groups:   {', '.join(s['groups'])}", markup=False)
         if s["present"]:
-            console.print(f"  file:     {s['path']}")
+            console.print(f"  file:     {s['path']}", markup=False)
             console.print(f"  samples:  {s['n_samples']} at {s['rate_hz']:.4f} Hz")
             console.print(f"  duration: {s['duration_s']:.1f} s, motion {s['motion_s']:.1f} s")
         else:
@@ -136,10 +137,11 @@ def fetch_(
     else:
         console.print(
             f"{dest}: {len(report.downloaded)} downloaded, {len(report.already_present)} already present "
-            f"and verified, {len(report.failed)} failed"
+            f"and verified, {len(report.failed)} failed",
+            markup=False,
         )
         for path, reason in report.failed.items():
-            err_console.print(f"[red]failed:[/red] {reason}", highlight=False)
+            err_console.print(f"[red]failed:[/red] {escape(reason)}", highlight=False)
     if not report.ok:
         raise typer.Exit(2)
 

@@ -9,10 +9,12 @@ from collections.abc import Iterable, Sequence
 
 from rich.console import Console
 from rich.table import Table
+from rich.text import Text
 
 # Piped output (CI logs, files) gets a wide fixed width so tables with long trial names stay readable.
-console = Console(width=None if sys.stdout.isatty() else 200)
-err_console = Console(stderr=True, soft_wrap=True)
+# No emoji codes: a plugin named mod:ok must not print as "mod🆗".
+console = Console(width=None if sys.stdout.isatty() else 200, emoji=False)
+err_console = Console(stderr=True, soft_wrap=True, emoji=False)
 
 
 def fmt(value: float, digits: int = 3) -> str:
@@ -27,17 +29,23 @@ def print_table(
     caption: str | None = None,
     footer_rows: Iterable[Sequence] = (),
 ) -> None:
-    table = Table(title=title, caption=caption, show_lines=False)
+    # Titles, captions and cells hold names, paths and reasons from users: text, never markup ("[/]" in a
+    # failure reason would otherwise raise, and "[red]" vanish).
+    table = Table(title=Text(title), caption=Text(caption) if caption else None, show_lines=False)
     for i, c in enumerate(columns):
         table.add_column(c, justify="left" if i == 0 else "right")
     for r in rows:
-        table.add_row(*[fmt(v) if isinstance(v, float) else str(v) for v in r])
+        table.add_row(*_cells(r))
     footer_rows = list(footer_rows)
     if footer_rows:
         table.add_section()
         for r in footer_rows:
-            table.add_row(*[fmt(v) if isinstance(v, float) else str(v) for v in r], style="bold")
+            table.add_row(*_cells(r), style="bold")
     console.print(table)
+
+
+def _cells(row: Sequence) -> list[Text]:
+    return [Text(fmt(v) if isinstance(v, float) else str(v)) for v in row]
 
 
 def print_json(obj) -> None:

@@ -193,5 +193,6 @@ def build_cmd(
     for label, a in result.alignments.items():
         console.print(
             f"alignment {label}: body {_angle_deg(a.q_sensor_body):.2f}° from sensor, "
-            f"e_gyr {a.e_gyr_dps:.2f} °/s, e_acc {a.e_acc:.3f} m/s²"
+            f"e_gyr {a.e_gyr_dps:.2f} °/s, e_acc {a.e_acc:.3f} m/s²",
+            markup=False,
         )

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 
 from broadbench import trials_note
 from broadbench.cli.options import DataOpt, JsonOpt, ParamOpt, VariantOpt, parse_params
@@ -65,12 +66,12 @@ def report(
         print_json(result.to_json())
         return
     console.print(
-        f"wrote [bold]{result.html}[/bold]: {len(result.figures)} figures, {len(result.tables)} tables "
-        f"for {', '.join(result.algorithms)} ({trials_note(result.n_trials, result.n_trials_total)})",
+        f"wrote [bold]{escape(str(result.html))}[/bold]: {len(result.figures)} figures, {len(result.tables)} tables "
+        f"for {escape(', '.join(result.algorithms))} ({trials_note(result.n_trials, result.n_trials_total)})",
         highlight=False,
     )
     for s in result.skipped:
-        console.print(f"  skipped: {s}", highlight=False)
+        console.print(f"  skipped: {s}", highlight=False, markup=False)
 
 
 @plot_app.command("trial")
@@ -117,7 +118,7 @@ def plot_trial_cmd(
         return
     r = result.rmse
     console.print(
-        f"wrote [bold]{result.path}[/bold]: RMSE total {r.total:.2f}°, heading {r.heading:.2f}°, "
+        f"wrote [bold]{escape(str(result.path))}[/bold]: RMSE total {r.total:.2f}°, heading {r.heading:.2f}°, "
         f"inclination {r.inclination:.2f}° over motion phases",
         highlight=False,
     )

@@ -76,7 +76,7 @@ def export(
     if json:
         print_json({"path": str(output), "rows": n, "format": "csv" if csv else "parquet"})
     else:
-        console.print(f"wrote {n} rows to {output}")
+        console.print(f"wrote {n} rows to {output}", markup=False)
 
 
 def register(app_: typer.Typer) -> None:

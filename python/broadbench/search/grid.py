@@ -77,8 +77,12 @@ def default_values(param: Param) -> list[float]:
         # Two decades either side of the default, inside the bounds.
         centre = param.default if param.default > 0 else 1e-3
         return log_range(max(lo, centre / 100), min(hi, centre * 100), 9)
+    # Unbounded sides (a plugin's parameter inferred from its signature): a span around the default.
+    span = abs(param.default) or 1.0
+    if not math.isfinite(lo):
+        lo = param.default - span
     if not math.isfinite(hi):
-        hi = 2 * param.default if param.default > 0 else lo + 1.0
+        hi = 2 * param.default if param.default > 0 and lo >= 0 else param.default + span
     return [_tidy(v) for v in np.linspace(lo, hi, 11)]
 
 
@@ -110,6 +114,8 @@ def search_bounds(param: Param) -> tuple[float, float]:
     values = default_values(param)
     if not math.isfinite(hi):
         hi = max(values)
+    if not math.isfinite(lo):
+        lo = min(values)
     if param.scale == "log" and lo <= 0:
         lo = min(v for v in values if v > 0)
     return float(lo), float(hi)
