@@ -41,8 +41,8 @@ def compare_(
     """A against B on the same trials, each at its TAGP setting (default grid) or at a given setting."""
     settings = [parse_params(p, opt) if p else None for p, opt in ((param_a, "--param-a"), (param_b, "--param-b"))]
     selected, options = selection(data, trials, store, jobs, scheduler, json)
-    sides = [side(selected, *parse_target(t), s, **options) for t, s in zip((a, b), settings)]
-    result = compare(*sides, options["groups"], metric)
+    sides = [side(selected, *parse_target(t), s, **options) for t, s in zip((a, b), settings, strict=True)]
+    result = compare(sides[0], sides[1], options["groups"], metric)
     if json:
         print_json(result.to_json())
         return

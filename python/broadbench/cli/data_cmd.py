@@ -104,7 +104,7 @@ def fetch_(
     json: JsonOpt = False,
 ) -> None:
     """Download BROAD (trials.json + trial files), verifying each file's git blob SHA-1; resumable."""
-    from rich.progress import BarColumn, DownloadColumn, Progress, TimeRemainingColumn, TransferSpeedColumn
+    from rich.progress import BarColumn, DownloadColumn, Progress, TaskID, TimeRemainingColumn, TransferSpeedColumn
 
     from broadbench.data.fetch import fetch
 
@@ -120,7 +120,7 @@ def fetch_(
         disable=json,
         transient=False,
     ) as bar:
-        tasks: dict[str, int] = {}
+        tasks: dict[str, TaskID] = {}
 
         def progress(path: str, n: int, size: int | None) -> None:
             if path not in tasks:
@@ -140,7 +140,7 @@ def fetch_(
             f"and verified, {len(report.failed)} failed",
             markup=False,
         )
-        for path, reason in report.failed.items():
+        for reason in report.failed.values():
             err_console.print(f"[red]failed:[/red] {escape(reason)}", highlight=False)
     if not report.ok:
         raise typer.Exit(2)

@@ -12,7 +12,7 @@ from broadbench.data import cache
 from broadbench.errors import DataError
 
 IMU_FIELDS = ("imu_gyr", "imu_acc", "imu_mag")
-FIELDS = IMU_FIELDS + ("opt_quat", "opt_pos", "movement")
+FIELDS = (*IMU_FIELDS, "opt_quat", "opt_pos", "movement")
 _WIDTH = {"imu_gyr": 3, "imu_acc": 3, "imu_mag": 3, "opt_quat": 4, "opt_pos": 3}
 _FETCH_HINT = "re-download it with `broadbench data fetch` or check the file"
 

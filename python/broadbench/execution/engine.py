@@ -6,7 +6,7 @@ import itertools
 import math
 import os
 import re
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -88,7 +88,7 @@ def _fill(grid: GridResult, rows: list[int], cols: list[int], result: ChunkResul
     grid.rmse_deg[cells] = np.where((status == OK)[..., None], rmse, np.nan)
     grid.status[cells] = status
     grid.runtime_s[cells] = np.asarray(result.runtime_s, dtype=float).reshape(shape)
-    for cell, st, reason in zip(itertools.product(rows, cols), result.status, result.reason):
+    for cell, st, reason in zip(itertools.product(rows, cols), result.status, result.reason, strict=True):
         if st == OK:
             grid.reasons.pop(cell, None)
         else:
@@ -148,7 +148,7 @@ def run_grid(
     jobs: int = 1,
     scheduler: str | None = None,
     progress: bool = False,
-    groups: list[Group] = (),
+    groups: Sequence[Group] = (),
     n_trials_total: int | None = None,
     pool: WorkerPool | None = None,
     timeout_s: float | None = None,

@@ -145,6 +145,7 @@ class WorkerPool:
     def _replace(self, w: _Worker, land: Callable[[ChunkResult], None], overran: bool) -> None:
         """Fails the chunk of a worker that died or overran, and starts a fresh worker in its place."""
         chunk = w.chunk
+        assert chunk is not None  # only busy workers are replaced
         w.stop()
         reason = (
             f"timed out after {self.timeout_s:g} s per cell; its worker process was stopped"
