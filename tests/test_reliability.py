@@ -413,3 +413,16 @@ def test_cache_detects_same_size_same_mtime_replacement(tmp_path, monkeypatch):
     second = load_trial(path)
     assert second.file_hash == hashlib.sha256(path.read_bytes()).hexdigest() != first.file_hash
     np.testing.assert_array_equal(second.gyr, load_trial(other).gyr)
+
+
+def test_sync_without_rotation_is_not_identifiable(trial02, tmp_path, capsys):
+    """The first seconds of trial 02 are rest: a sync on them used to print an offset fitted to noise."""
+    rest = slice(0, int(8 * trial02.rate))
+    assert np.degrees(np.linalg.norm(trial02.gyr[rest], axis=1)).max() < 5  # really at rest
+    n = int(30 * trial02.rate)
+    gyr = np.tile(trial02.gyr[rest], (4, 1))[:n]
+    imu, omc = tmp_path / "imu.npz", tmp_path / "omc.npz"
+    np.savez(imu, imu_gyr=gyr, imu_acc=trial02.acc[:n], imu_mag=trial02.mag[:n], sampling_rate=trial02.rate)
+    np.savez(omc, opt_quat=trial02.opt_quat[:n], opt_pos=trial02.opt_pos[:n], sampling_rate=trial02.rate)
+    err = one_line_error(["prep", "sync", str(imu), str(omc)], capsys)
+    assert "the time offset is not identifiable: the IMU recording has no rotation" in err

@@ -48,5 +48,19 @@ def _cells(row: Sequence) -> list[Text]:
     return [Text(fmt(v) if isinstance(v, float) else str(v)) for v in row]
 
 
+def json_safe(obj):
+    """The document with every NaN/±Inf as null: bare NaN is not JSON, and every number that is missing
+    has a status or count beside it saying why (``status``, ``n_failed``, ``failures``)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if hasattr(obj, "dtype") and getattr(obj, "shape", None) == ():  # NumPy scalars
+        return json_safe(obj.item())
+    return obj
+
+
 def print_json(obj) -> None:
-    sys.stdout.write(json.dumps(obj, indent=2, allow_nan=True) + "\n")
+    sys.stdout.write(json.dumps(json_safe(obj), indent=2, allow_nan=False) + "\n")

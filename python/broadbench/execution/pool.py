@@ -10,6 +10,7 @@ within a second of its parent's death (it watches its parent's pid), SIGKILL inc
 
 from __future__ import annotations
 
+import faulthandler
 import multiprocessing
 import os
 import signal
@@ -51,6 +52,7 @@ def _watch_parent(parent: int) -> None:
 
 def _serve(conn, parent: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and then stops us
+    faulthandler.disable()  # a crash is reported once, by the parent, as the chunk's reason: no dump on stderr
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
     while True:
         try:

@@ -148,6 +148,10 @@ def _coarse_offset(
     return float(lags[int(np.argmin(rmse2))] * h)
 
 
+MIN_PEAK_RATE_DPS = 5.0
+"""Below this (99th percentile of the low-passed rate norm) a recording holds no rotation to synchronize on."""
+
+
 def sync(
     gyr: np.ndarray, imu_rate: float, omc_quat: np.ndarray, omc_rate: float, *, min_overlap: float = 0.5
 ) -> SyncResult:
@@ -166,6 +170,16 @@ def sync(
         )
     a = imu_rate_norm(gyr, imu_rate)
     b, b_ok = omc_rate_norm(quat_normalize(omc_quat), omc_rate)
+    for name, norm in (("IMU", a), ("OMC", b[b_ok])):
+        peak = float(np.rad2deg(np.percentile(norm, 99))) if norm.size else 0.0
+        if peak < MIN_PEAK_RATE_DPS:
+            # The fit would still return a number: the best match of two noise floors, which means nothing.
+            raise DataError(
+                f"the time offset is not identifiable: the {name} recording has no rotation (99th percentile "
+                f"of the rate {peak:.2f} °/s, below {MIN_PEAK_RATE_DPS:g} °/s)",
+                where="sync",
+                hint="synchronize on a recording with a few seconds of brisk rotation",
+            )
     coarse = _coarse_offset(a, imu_rate, b, b_ok, omc_rate, min_overlap)
 
     spline = CubicSpline(np.arange(len(b)) / omc_rate, b)

@@ -127,7 +127,7 @@ class ResultsStore:
             )
         try:
             db = self._connect()
-            # Every page is read once (~0.1 s per 100 MB): truncated or overwritten pages are found here,
+            # Every page is read once (0.6 s per 100 MB on a loaded 2-core machine): damaged pages are found here,
             # not later as a TAGP silently computed from the rows that could still be read.
             problems = [r[0] for r in db.execute("PRAGMA quick_check(3)").fetchall()]
             if problems != ["ok"]:
