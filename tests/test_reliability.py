@@ -260,6 +260,8 @@ def test_written_files_have_the_usual_modes(trial02, small_store, tmp_path):
         write_dataset(tmp_path / "ds", [_record("t", trial02)])
         assert run(_report(small_store, tmp_path / "rep")) == 0
         assert run(["results", "export", str(tmp_path / "rows.csv"), "--csv", "--store", str(small_store)]) == 0
+        assert run(["results", "export", str(tmp_path / "rows.pq"), "--parquet", "--store", str(small_store)]) == 0
+        assert run(["plot", "trial", "2", "madgwick", "-p", "beta=0.1", "-o", str(tmp_path / "plots" / "t.png")]) == 0
     finally:
         os.umask(old)
     written = list(tmp_path.rglob("*"))

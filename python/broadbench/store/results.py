@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from broadbench import N_TRIALS_TOTAL
+from broadbench.atomic import atomic_write
 from broadbench.data.dataset import Group
 from broadbench.errors import DataError, SelectionError
 from broadbench.evaluation import MISSING, OK, GridResult
@@ -373,10 +374,14 @@ class ResultsStore:
 
     def export_csv(self, path: str | os.PathLike, algorithm: str | None = None, variant: str | None = None) -> int:
         rows = self.rows(algorithm, variant)
-        with open(path, "w", newline="", encoding="utf-8") as f:
-            w = csv.DictWriter(f, fieldnames=COLUMNS)
-            w.writeheader()
-            w.writerows(rows)
+
+        def write(tmp: Path) -> None:
+            with open(tmp, "w", newline="", encoding="utf-8") as f:
+                w = csv.DictWriter(f, fieldnames=COLUMNS)
+                w.writeheader()
+                w.writerows(rows)
+
+        atomic_write(path, write)
         return len(rows)
 
     def export_parquet(self, path: str | os.PathLike, algorithm: str | None = None, variant: str | None = None) -> int:
@@ -388,7 +393,7 @@ class ResultsStore:
         rows = self.rows(algorithm, variant)
         types = {c: pa.float64() for c in COLUMNS if c.endswith(("_deg", "_s", "_at"))}
         schema = pa.schema([(c, types.get(c, pa.string())) for c in COLUMNS])
-        pq.write_table(pa.Table.from_pylist(rows, schema=schema), path)
+        atomic_write(path, lambda tmp: pq.write_table(pa.Table.from_pylist(rows, schema=schema), tmp))
         return len(rows)
 
     # -- helpers ----------------------------------------------------------------------------------
