@@ -428,3 +428,33 @@ def test_sync_without_rotation_is_not_identifiable(trial02, tmp_path, capsys):
     np.savez(omc, opt_quat=trial02.opt_quat[:n], opt_pos=trial02.opt_pos[:n], sampling_rate=trial02.rate)
     err = one_line_error(["prep", "sync", str(imu), str(omc)], capsys)
     assert "the time offset is not identifiable: the IMU recording has no rotation" in err
+
+
+def test_trial_without_scored_sample_is_explicit(trial02, tmp_path, capsys):
+    """No motion, or no ground truth in motion: eval refuses with the reason (no NaN mean); a search stores the
+    cells as failed with it (no NaN TAGP), and --json holds no bare NaN."""
+    k = slice(0, 2000)
+    base = [trial02.gyr[k], trial02.acc[k], trial02.mag[k], trial02.opt_quat[k], trial02.opt_pos[k]]
+    still = TrialRecord("still", trial02.rate, *base, np.zeros(2000, bool))
+    lost = trial02.opt_quat[k].copy()
+    lost[500:] = np.nan
+    movement = np.zeros(2000, bool)
+    movement[500:] = True
+    blind = TrialRecord("blind", trial02.rate, *base[:3], lost, base[4], movement)
+    fine = TrialRecord("fine", trial02.rate, *base, np.ones(2000, bool))
+    write_dataset(tmp_path / "ds", [still, blind, fine], formats=("hdf5",))
+    data = ["--data", str(tmp_path / "ds")]
+    assert "trial still has no motion sample" in one_line_error(["eval", "madgwick", *data], capsys)
+    err = one_line_error(["eval", "strapdown", "--trials", "blind", *data], capsys)
+    assert "trial blind has no ground truth (opt_quat is NaN) in any motion sample" in err
+    capsys.readouterr()
+    assert (
+        run(["search", "madgwick", "--grid", "beta=0.1,0.2", "--store", str(tmp_path / "s.sqlite"), "--json", *data])
+        == 0
+    )
+    out = capsys.readouterr().out
+    assert ": NaN" not in out and "Infinity" not in out
+    s = json.loads(out)
+    assert s["tagp"]["total_rmse_deg"] > 0 and s["tagp"]["n_failed"] == 2
+    reasons = {f["trial"]: f["reason"] for f in s["failures"]}
+    assert reasons["still"].startswith("no scored sample") and reasons["blind"].startswith("no scored sample")

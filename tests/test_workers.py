@@ -150,3 +150,51 @@ def test_plugin_names_and_unbounded_parameters_print_as_given(crashy, capsys):
     assert "crashy:ok" in out and "\U0001f197" not in out and "RuntimeWarning" not in err, out + err
     s = ResultsStore("s.sqlite", read_only=True).load("crashy:ok")
     assert [p["k"] for p in s.settings] == [0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0]
+
+
+@pytest.mark.parametrize(
+    "module, source, says",
+    [
+        ("crashy", None, "algorithm crashy:raises failed on trial 28_disturbed_stationary_magnet_A: ZeroDivisionError"),
+        (
+            "syn",
+            "def estimate(trial, *, k=1.0)\n    return 1\n",
+            "plugin module 'syn' failed while importing (SyntaxError",
+        ),
+        ("impfail", "import no_such_module_xyz\n", "plugin module 'impfail' cannot be imported (No module named"),
+        (
+            "raiser",
+            "raise RuntimeError('broken at import')\n",
+            "failed while importing (RuntimeError: broken at import)",
+        ),
+        ("exiter", "import sys\nsys.exit(4)\n", "plugin module 'exiter' failed while importing (SystemExit: 4)"),
+    ],
+)
+def test_eval_plugin_failures_are_one_line(module, source, says, crashy, capsys):
+    if source is not None:
+        (crashy / f"{module}.py").write_text(source)
+    target = "crashy:raises" if source is None else f"{module}:estimate"
+    capsys.readouterr()
+    rc = run(["eval", target, "--trials", "2,28"])
+    err = capsys.readouterr().err
+    assert rc == 2 and says in err and len(err.strip().splitlines()) == 1, err
+
+
+@pytest.mark.parametrize(
+    "mode, reason",
+    [
+        ("exits", "SystemExit: 3"),
+        ("segfault", "killed by SIGSEGV"),
+        ("dies", "exited with code 7"),
+        ("hungry", "MemoryError"),
+    ],
+)
+def test_eval_plugin_that_crashes_names_it_and_the_reason(mode, reason, crashy, capsys):
+    capsys.readouterr()
+    rc = run(["eval", f"crashy:{mode}", "--trials", "2,28", "--json"])
+    out, err = capsys.readouterr()
+    assert rc == 2 and not out, out
+    assert f"algorithm crashy:{mode} failed on trial 28_disturbed_stationary_magnet_A: " in err and reason in err
+    capsys.readouterr()
+    assert run(["eval", "crashy:ok", "--trials", "2,28", "--json"]) == 0  # this process survived
+    assert json.loads(capsys.readouterr().out)["n_trials"] == 2

@@ -187,6 +187,13 @@ def resolve_reference(reference: str, register: Callable[[Algorithm], Algorithm]
             f"plugin module '{module_name}' cannot be imported ({e})",
             hint="install it or run from the folder that holds it (it must be on sys.path)",
         ) from None
+    except BaseException as e:
+        if isinstance(e, KeyboardInterrupt):
+            raise
+        what = f"{type(e).__name__}: {' '.join(str(e).split())}"[:300]
+        raise SelectionError(
+            f"plugin module '{module_name}' failed while importing ({what})", hint="fix the module"
+        ) from None
     obj = module
     for part in attr.split("."):
         if not hasattr(obj, part):

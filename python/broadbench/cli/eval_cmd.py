@@ -8,13 +8,15 @@ from typing import Annotated
 import typer
 
 from broadbench import trials_note
+from broadbench.algorithms import get
 from broadbench.cli.options import DataOpt, JsonOpt, ParamOpt, TrialsOpt, VariantOpt, finite, parse_params
 from broadbench.cli.output import print_json, print_table
 from broadbench.data import Dataset
-from broadbench.errors import SelectionError
+from broadbench.errors import DataError, SelectionError
 from broadbench.evaluation import EvalResult, evaluate_algorithm, evaluate_estimates, load_estimates
+from broadbench.execution import run_grid
 from broadbench.frames import EarthFrame
-from broadbench.metrics import METRICS
+from broadbench.metrics import METRICS, Rmse
 
 
 def register(app: typer.Typer) -> None:
@@ -44,12 +46,15 @@ def eval_(
         raise SelectionError(
             "nothing to evaluate", hint="name an algorithm (e.g. `broadbench eval madgwick`) or give --estimates FILE"
         )
+    params = parse_params(param)
     ds = Dataset.open(data)
     selected = ds.trials(trials)
+    for t in selected:  # its RMSE would be NaN, and so the mean: refused, with the reason
+        if (why := t.unscored_reason()) is not None:
+            raise DataError(why, where=str(t.path or t.name), hint="leave it out with --trials")
     results: list[EvalResult] = []
-    params = parse_params(param)
     for name in algorithms or []:
-        results.append(evaluate_algorithm(selected, name, variant, **params))
+        results.append(_evaluate(selected, name, variant, params))
     if estimates is not None:
         results.append(
             evaluate_estimates(
@@ -67,6 +72,25 @@ def eval_(
         print_json(results[0].to_json() if len(results) == 1 else [r.to_json() for r in results])
         return
     print_results_table(results)
+
+
+def _evaluate(trials: list, name: str, variant: str | None, params: dict[str, float]) -> EvalResult:
+    algo = get(name)
+    if algo.runs_in != "plugin":
+        return evaluate_algorithm(trials, name, variant, **params)
+    # A plugin runs in a worker process, as in `search`: one that raises, exits, crashes or runs out of
+    # memory fails in one line naming it and the reason, and never takes this process down.
+    grid = run_grid(trials, name, [params], variant).grid
+    failures = grid.failures()
+    if failures:
+        first = failures[0]
+        raise DataError(
+            f"algorithm {name} failed on trial {first['trial']}: {first['reason']}",
+            hint=f"{len(failures)} of {len(trials)} trials failed; `broadbench search` stores and lists every failure",
+        )
+    label = name if len(algo.variants) == 1 else f"{name}:{grid.variant}"
+    scores = {t: Rmse(*map(float, grid.rmse_deg[0, j])) for j, t in enumerate(grid.trial_names)}
+    return EvalResult(label, scores, params=grid.settings[0])
 
 
 def print_results_table(results: list[EvalResult]) -> None:

@@ -47,6 +47,19 @@ class Trial:
         return self.n_samples / self.rate
 
     @property
+    def n_scored(self) -> int:
+        """Samples an error metric counts: in motion and with ground truth."""
+        return int(np.count_nonzero(self.movement & np.isfinite(self.opt_quat).all(axis=1)))
+
+    def unscored_reason(self) -> str | None:
+        """Why no error can be computed on this trial, or None when it can."""
+        if self.n_scored:
+            return None
+        if not self.movement.any():
+            return f"no scored sample: trial {self.name} has no motion sample (movement is all 0)"
+        return f"no scored sample: trial {self.name} has no ground truth (opt_quat is NaN) in any motion sample"
+
+    @property
     def motion_s(self) -> float:
         return float(np.count_nonzero(self.movement)) / self.rate
 

@@ -94,6 +94,10 @@ def run_chunk(chunk: Chunk, trials: list[Trial] | None = None) -> ChunkResult:
     grid = evaluate_grid(loaded, chunk.algorithm, [dict(s) for s in chunk.settings], chunk.variant)
     status = grid.status.copy()
     reasons = dict(grid.reasons)
+    for j, trial in enumerate(loaded):
+        if (why := trial.unscored_reason()) is not None:  # NaN RMSE from nothing to score: say so
+            status[:, j] = FAILED
+            reasons.update({(i, j): why for i in range(len(chunk.settings))})
     for j, (ref, trial) in enumerate(zip(chunk.trials, loaded, strict=True)):
         if trial.file_hash != ref.file_hash:  # the file changed under a running sweep: its scores belong to no key
             status[:, j] = FAILED
