@@ -120,6 +120,10 @@ def test_version_and_bare_command(capsys):
         (["eval", "--estimates", "x.npz", "--heading-offset", "inf"], "not a finite number"),
         (["data", "check", "--gyr-range", "nan"], "not a finite number"),
         (["prep", "annotate", "t.hdf5", "--threshold", "-inf"], "not a finite number"),
+        (["prep", "annotate", "t.hdf5", "--threshold", "-5"], "is not above zero"),
+        (["prep", "annotate", "t.hdf5", "--min-rest", "-1"], "is below zero"),
+        (["data", "check", "--gyr-range", "-1"], "is not above zero"),
+        (["data", "check", "--spike-deg", "0"], "is not above zero"),
         (["report"], "Missing option"),
     ],
 )
@@ -144,6 +148,8 @@ def test_usage_errors_are_one_line_exit_2(argv, says, cli_env, capsys):
         (["search", "madgwick", "--grid", "beta=0:1:1e-9"], "1e+09 values, more than 1000000"),
         (["search", "madgwick", "--grid", "beta=log:0.01:1:99999999999"], "values, more than 1000000"),
         (["results", "list", "--store", "junk.sqlite"], "not a broadbench results store"),
+        (["data", "list", "--trials", ",,"], "the selection ',,' names no trial"),
+        (["search", "vqf", "--optimize", "--grid", "tauAcc=5"], "is a single value; --optimize searches between"),
         (["results", "list", "--store", "foreign.sqlite"], "not a broadbench results store (tables: notes)"),
     ],
 )

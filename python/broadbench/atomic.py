@@ -29,15 +29,20 @@ def _temp_name(path: Path, kind: str) -> Path:
 def atomic_write(path: str | os.PathLike, write: Callable[[Path], object]) -> Path:
     """Calls ``write(tmp)`` on a new empty file beside ``path``, then renames it over ``path``."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = _temp_name(path, "tmp")
-    # O_EXCL with mode 0666: the kernel applies the umask, as for any file the user creates.
-    os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        # O_EXCL with mode 0666: the kernel applies the umask, as for any file the user creates.
+        os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+    except OSError as e:
+        raise DataError(f"cannot write here ({e.strerror})", where=str(path), hint="give another output path") from None
     try:
         write(tmp)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as e:
         tmp.unlink(missing_ok=True)
+        if isinstance(e, OSError):
+            raise DataError(f"cannot write ({e.strerror})", where=str(path), hint="give another output path") from None
         raise
     return path
 

@@ -26,6 +26,19 @@ def finite(value: float | None) -> float | None:
     return value
 
 
+def positive(value: float | None) -> float | None:
+    """Option callback: a finite number above zero (a threshold, a range, a duration)."""
+    if finite(value) is not None and value <= 0:
+        raise typer.BadParameter(f"{value} is not above zero")
+    return value
+
+
+def non_negative(value: float | None) -> float | None:
+    if finite(value) is not None and value < 0:
+        raise typer.BadParameter(f"{value} is below zero")
+    return value
+
+
 def parse_params(items: list[str] | None, option: str = "--param") -> dict[str, float]:
     params: dict[str, float] = {}
     for item in items or []:

@@ -12,7 +12,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from broadbench.cli.options import JsonOpt, finite
+from broadbench.cli.options import JsonOpt, non_negative, positive
 from broadbench.cli.output import console, print_json, print_table
 from broadbench.frames import quat_to_rotvec
 
@@ -122,10 +122,11 @@ def annotate_cmd(
     ] = None,
     threshold: Annotated[
         float,
-        typer.Option("--threshold", callback=finite, help="rate threshold in °/s (1 Hz low-passed gyroscope norm)"),
+        typer.Option("--threshold", callback=positive, help="rate threshold in °/s (1 Hz low-passed gyroscope norm)"),
     ] = 3.0,
     min_rest: Annotated[
-        float, typer.Option("--min-rest", callback=finite, help="shorter rest between motions counts as motion, s")
+        float,
+        typer.Option("--min-rest", callback=non_negative, help="shorter rest between motions counts as motion, s"),
     ] = 2.0,
     out: OutOpt = None,
     json: JsonOpt = False,

@@ -8,7 +8,7 @@ import typer
 
 from broadbench import trials_note
 from broadbench.cli import data_cmd
-from broadbench.cli.options import DataOpt, JsonOpt, finite
+from broadbench.cli.options import DataOpt, JsonOpt, positive
 from broadbench.cli.output import print_json, print_table
 from broadbench.data import Dataset
 from broadbench.quality import Limits, check_trials, dataset_stats
@@ -30,12 +30,12 @@ def _vec(v) -> str:
 def check(
     trials: TrialsArg = None,
     gyr_range: Annotated[
-        float, typer.Option("--gyr-range", callback=finite, help="gyroscope range limit in °/s")
+        float, typer.Option("--gyr-range", callback=positive, help="gyroscope range limit in °/s")
     ] = Limits.gyr_range_dps,
     spike_deg: Annotated[
         float,
         typer.Option(
-            "--spike-deg", callback=finite, help="OMC step beyond the gyroscope's that counts as a spike, degrees"
+            "--spike-deg", callback=positive, help="OMC step beyond the gyroscope's that counts as a spike, degrees"
         ),
     ] = Limits.spike_deg,
     data: DataOpt = None,

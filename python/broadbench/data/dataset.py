@@ -98,10 +98,10 @@ class Dataset:
         (``*magnet*``) or a group (``group:disturbed``).
         """
         chosen: set[str] = set()
-        for token in (spec or "all").split(","):
-            token = token.strip()
-            if not token:
-                continue
+        tokens = [t.strip() for t in (spec or "all").split(",") if t.strip()]
+        if not tokens:
+            raise SelectionError(f"the selection '{spec}' names no trial", hint="e.g. --trials 2,24-31 or group:fast")
+        for token in tokens:
             hits = self._match(token)
             if not hits:
                 raise SelectionError(

@@ -265,6 +265,11 @@ def _optimize(
             name, values = parse_grid_item(item)
             p = algo.param(name)
             bounds[name] = (p.check(min(values)), p.check(max(values)))
+            if bounds[name][0] == bounds[name][1]:
+                raise SelectionError(
+                    f"--grid '{item}' is a single value; --optimize searches between a smallest and a largest",
+                    hint=f"give a range such as {name}=LO:HI:STEP, or leave {name} out to search its whole bounds",
+                )
     else:
         bounds = {p.name: search_bounds(p) for p in algo.params}
     box = _box(algo, bounds)
