@@ -28,13 +28,15 @@ def finite(value: float | None) -> float | None:
 
 def positive(value: float | None) -> float | None:
     """Option callback: a finite number above zero (a threshold, a range, a duration)."""
-    if finite(value) is not None and value <= 0:
+    value = finite(value)
+    if value is not None and value <= 0:
         raise typer.BadParameter(f"{value} is not above zero")
     return value
 
 
 def non_negative(value: float | None) -> float | None:
-    if finite(value) is not None and value < 0:
+    value = finite(value)
+    if value is not None and value < 0:
         raise typer.BadParameter(f"{value} is below zero")
     return value
 
