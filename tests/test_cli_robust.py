@@ -173,6 +173,12 @@ def test_cell_limit_counts_before_building(cli_env, data_dir, capsys, monkeypatc
     assert rc == 2 and f"200901 settings × {n} trials" in err and "--optimize" in err, err
 
 
+PROPERTY = settings(
+    max_examples=int(os.environ.get("BB_EXAMPLES", 150)),  # BB_EXAMPLES=1000 for a longer hunt
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+
 # -- the property test ----------------------------------------------------------------------------------------
 
 _VALUES = st.sampled_from(
@@ -252,11 +258,7 @@ def argv_for(draw, verb: tuple[str, ...]):
     return [*verb, *args]
 
 
-@settings(
-    max_examples=int(os.environ.get("BB_EXAMPLES", 150)),
-    deadline=None,
-    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
-)
+@PROPERTY
 @given(data=st.data())
 def test_random_argument_lists_never_show_a_traceback(data, cli_env, capsys):
     verb = data.draw(st.sampled_from([(), *VERBS]), label="verb")
@@ -330,11 +332,7 @@ def valid_lines(cli_env, tiny_data, trial02) -> list[list[str]]:
     return _valid_lines(cli_env / "long")
 
 
-@settings(
-    max_examples=int(os.environ.get("BB_EXAMPLES", 150)),
-    deadline=None,
-    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
-)
+@PROPERTY
 @given(data=st.data())
 def test_mutated_valid_command_lines_never_show_a_traceback(data, valid_lines, capsys):
     argv = data.draw(st.sampled_from(valid_lines) | mutated(valid_lines), label="argv")
