@@ -275,6 +275,7 @@ def _valid_lines(long: Path) -> list[list[str]]:
         ["eval", "--estimates", "est.npz", "--frame", "ned", "--heading-offset", "90"],
         ["search", "madgwick", "--grid", "beta=0.05,0.1", "--bootstrap", "10", "--store", "s.sqlite"],
         ["search", "vqf", "--optimize", "--budget", "3", "--bootstrap", "10", "--jobs", "2", "--store", "s.sqlite"],
+        ["search", "vqf", "--optimize", "--budget", "1", "--bootstrap", "10", "--store", "s.sqlite"],  # found by it
         ["leaderboard", "madgwick", "strapdown", "--bootstrap", "10", "--store", "s.sqlite", "--json"],
         ["compare", "madgwick", "strapdown", "--param-a", "beta=0.1", "--store", "s.sqlite"],
         ["report", "-o", "rep", "--store", "s.sqlite", "--formats", "svg", "--bootstrap", "10"],

@@ -242,6 +242,8 @@ def _objective(runner: _Runner, box: _Box | _Fixed, metric: Metric, budget: int,
 def _powell(f, x0: np.ndarray, budget: int) -> None:
     from scipy.optimize import minimize
 
+    if budget < 1:  # the start design used it all (scipy raises on maxfev 0)
+        return
     try:
         minimize(
             f,
