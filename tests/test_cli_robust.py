@@ -382,3 +382,32 @@ def test_valid_lines_run(valid_lines, capsys):
         if rc != (2 if argv[:2] == ["data", "fetch"] else 0):
             failed.append((argv, rc, err))
     assert not failed
+
+
+def test_a_closed_pipe_ends_quietly(tmp_path):
+    """`broadbench results export /dev/stdout --csv | head -c 10`: the stream is written as a stream (not
+    replaced by a file), and the reader going away ends the run with exit 1 and nothing on stderr."""
+    from broadbench.store import ResultsStore
+
+    store = ResultsStore(tmp_path / "s.sqlite")
+    n = 20_000
+    store.put_block(
+        "a",
+        "v",
+        "1",
+        [{"x": float(i)} for i in range(n)],
+        [("t", "h")],
+        np.ones((n, 3)),
+        ["ok"] * n,
+        [""] * n,
+        np.ones(n),
+    )
+    store.close()
+    exe = Path(sys.executable).with_name("broadbench")
+    argv = [str(exe), "results", "export", "/dev/stdout", "--csv", "--store", str(tmp_path / "s.sqlite")]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert proc.stdout.read(10) == b"algorithm,"
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=60) == 1 and err == ""
+    assert Path("/dev/stdout").is_symlink() or not Path("/dev/stdout").is_file()

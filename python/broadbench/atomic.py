@@ -29,6 +29,11 @@ def _temp_name(path: Path, kind: str) -> Path:
 def atomic_write(path: str | os.PathLike, write: Callable[[Path], object]) -> Path:
     """Calls ``write(tmp)`` on a new empty file beside ``path``, then renames it over ``path``."""
     path = Path(path)
+    if path.exists() and not path.is_file():  # /dev/stdout, a FIFO: a stream, written as it is
+        write(path)
+        return path
+    if path.is_symlink():  # write the file it points to, not a file in place of the link
+        path = path.resolve()
     tmp = _temp_name(path, "tmp")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from typing import Any
 
@@ -100,6 +101,8 @@ def run(argv: list[str] | None = None) -> int:
 
 def _report(e: Exception) -> int:
     """One line for an exception that reached the top: a user error (exit 2) or a bug (exit 1)."""
+    if isinstance(e, BrokenPipeError):
+        raise e  # not an error to report on a pipe that is gone: main() ends quietly
     code = 2
     if isinstance(e, BroadbenchError):
         text = e.one_line()
@@ -120,7 +123,14 @@ def _report(e: Exception) -> int:
 
 
 def main() -> None:
-    sys.exit(run())
+    try:
+        code = run()
+        sys.stdout.flush()
+    except BrokenPipeError:
+        # The reader went away (`broadbench data list | head -1`): stop quietly, with no traceback at exit.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        code = 1
+    sys.exit(code)
 
 
 if __name__ == "__main__":
