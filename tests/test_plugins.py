@@ -5,7 +5,11 @@ from __future__ import annotations
 
 import importlib
 import importlib.metadata
+import json
+import os
 import re
+import shlex
+import subprocess
 import sys
 import textwrap
 from pathlib import Path
@@ -19,6 +23,7 @@ from broadbench.cli.main import run
 from broadbench.errors import DataError, SelectionError
 from broadbench.evaluation import evaluate_algorithm, evaluate_grid
 from broadbench.metrics import trial_rmse
+from conftest import cut
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 
@@ -54,16 +59,16 @@ SCALED = """
 """
 
 
-def test_module_function_reference_infers_params_and_passes_them(plugin_dir, trial02):
+def test_module_function_reference_infers_params_and_passes_them(plugin_dir, small02):
     write_module(plugin_dir, "scaled_plugin", SCALED)
     algo = get("scaled_plugin:estimate")
     assert algo.runs_in == "plugin" and [p.name for p in algo.params] == ["blend", "offset"]
     assert algo.param("blend").default == 0.5 and algo.version.startswith("src-")
-    q = algo.estimate(trial02, blend=0.25)
-    np.testing.assert_array_equal(q, triad(trial02, "default", {}))
+    q = algo.estimate(small02, blend=0.25)
+    np.testing.assert_array_equal(q, triad(small02, "default", {}))
     assert sys.modules["scaled_plugin"].estimate.calls == [(0.25, 0.0)]
     with pytest.raises(SelectionError, match="has no parameter 'beta'"):
-        algo.estimate(trial02, beta=1.0)
+        algo.estimate(small02, beta=1.0)
 
 
 def test_version_follows_the_source(plugin_dir):
@@ -72,7 +77,7 @@ def test_version_follows_the_source(plugin_dir):
     assert get("v1_plugin:estimate").version != get("v2_plugin:estimate").version
 
 
-def test_decorator_registers_with_param_spec(plugin_dir, trial02):
+def test_decorator_registers_with_param_spec(plugin_dir, small02):
     write_module(
         plugin_dir,
         "deco_plugin",
@@ -92,10 +97,10 @@ def test_decorator_registers_with_param_spec(plugin_dir, trial02):
     assert get("deco_plugin:estimate").name == "deco_plugin:estimate"  # the reference finds it too
     assert algo.estimator.__module__ == "deco_plugin"  # so execution workers import the user's module
     with pytest.raises(SelectionError, match=r"tau=20.0 is outside \[0.01, 10.0\]"):
-        algo.estimate(trial02, tau=20.0)
+        algo.estimate(small02, tau=20.0)
 
 
-def test_update_class_plugin_runs_sample_by_sample(plugin_dir, trial02):
+def test_update_class_plugin_runs_sample_by_sample(plugin_dir, small02):
     write_module(
         plugin_dir,
         "class_plugin",
@@ -119,25 +124,11 @@ def test_update_class_plugin_runs_sample_by_sample(plugin_dir, trial02):
     )
     algo = get("class_plugin:Integrator")
     assert algo.slow and [p.name for p in algo.params] == ["gain"]
-    short = _head(trial02, 300)
+    short = cut(small02, 0, 300)
     q = algo.estimate(short, gain=0.0)
     np.testing.assert_allclose(q, np.tile([1.0, 0, 0, 0], (300, 1)))
     q1 = algo.estimate(short)
     assert np.abs(q1 - q).max() > 1e-4  # the gyroscope reached the filter
-
-
-def _head(trial, n):
-    from dataclasses import replace
-
-    return replace(
-        trial,
-        gyr=trial.gyr[:n],
-        acc=trial.acc[:n],
-        mag=trial.mag[:n],
-        opt_quat=trial.opt_quat[:n],
-        opt_pos=trial.opt_pos[:n],
-        movement=trial.movement[:n],
-    )
 
 
 @pytest.mark.parametrize(
@@ -146,10 +137,10 @@ def _head(trial, n):
         ("return np.zeros((len(trial.gyr), 3))", r"shape \(\d+, 3\), expected"),
         ("q = np.tile([1.0, 0, 0, 0], (len(trial.gyr), 1)); q[7] = np.nan; return q", "NaN/Inf at sample 7"),
         ("return np.tile([2.0, 0, 0, 0], (len(trial.gyr), 1))", "not a unit quaternion"),
-        ("return np.tile([1.0, 0, 0, 0], (len(trial.gyr) - 1, 1))", "samples, the trial has"),
+        ("return np.tile([1.0, 0, 0, 0], (len(trial.gyr) - 1, 1))", "samples, expected \\d+ like the trial"),
     ],
 )
-def test_bad_output_is_a_clear_error(plugin_dir, trial02, body, message):
+def test_bad_output_is_a_clear_error(plugin_dir, small02, body, message):
     write_module(
         plugin_dir,
         "bad_plugin",
@@ -160,7 +151,7 @@ def test_bad_output_is_a_clear_error(plugin_dir, trial02, body, message):
     """,
     )
     with pytest.raises(DataError, match=message) as e:
-        get("bad_plugin:estimate").estimate(trial02)
+        get("bad_plugin:estimate").estimate(small02)
     assert "algorithm bad_plugin:estimate" in str(e.value) and "\n" not in str(e.value)
 
 
@@ -188,7 +179,7 @@ def test_bad_references_are_one_line_errors(plugin_dir):
             get(ref)
 
 
-def test_entry_points_load_and_broken_ones_are_reported(plugin_dir, monkeypatch, trial02):
+def test_entry_points_load_and_broken_ones_are_reported(plugin_dir, monkeypatch, small02):
     write_module(plugin_dir, "ep_plugin", SCALED)
     eps = [
         importlib.metadata.EntryPoint("ep-triad", "ep_plugin:estimate", "broadbench.algorithms"),
@@ -198,7 +189,7 @@ def test_entry_points_load_and_broken_ones_are_reported(plugin_dir, monkeypatch,
     monkeypatch.setattr(registry, "_entry_points_loaded", False)
     monkeypatch.setattr(registry, "_BROKEN", {})
     assert "ep-triad" in registry.algorithm_names()
-    assert get("ep-triad").estimate(trial02).shape == (trial02.n_samples, 4)
+    assert get("ep-triad").estimate(small02).shape == (small02.n_samples, 4)
     cat = catalog()
     assert "ep-broken" in cat.broken and "ModuleNotFoundError" in cat.broken["ep-broken"]
     assert "ep-broken" in cat.to_json()["broken_plugins"]
@@ -215,18 +206,33 @@ def readme_example() -> tuple[str, str]:
     return code, shell
 
 
-def test_readme_plugin_example_runs(plugin_dir, dataset, capsys):
+def console_script(argv: list[str], cwd: Path, data: Path) -> subprocess.CompletedProcess:
+    """The installed ``broadbench`` command in ``cwd``, as a user's shell runs it: no PYTHONPATH."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"} | {"BROADBENCH_DATA": str(data)}
+    exe = Path(sys.executable).with_name("broadbench")
+    return subprocess.run([str(exe), *argv], cwd=cwd, env=env, capture_output=True, text=True, timeout=300, check=False)
+
+
+def test_readme_plugin_example_runs(plugin_dir, small, capsys):
     code, shell = readme_example()
     write_module(plugin_dir, "mymodule", code)
-    commands = [line.split() for line in shell.strip().splitlines() if line.startswith("broadbench ")]
+    commands = [shlex.split(line) for line in shell.strip().splitlines() if line.startswith("broadbench ")]
     assert commands, "the README shows the commands it runs"
+    # Run from the folder that holds mymodule.py, exactly as the README says.
     for argv in commands:
-        argv = [*argv[1:], "--data", str(dataset.root), "--trials", "02"]
-        if argv[0] == "search":
-            argv += ["--store", str(plugin_dir / "results.sqlite")]
-        assert run(argv) == 0, argv
+        out = console_script([*argv[1:], "--trials", "02"], plugin_dir, small.root)
+        assert out.returncode == 0, (argv, out.stderr)
+    assert (plugin_dir / "broadbench-results.sqlite").exists()  # the search stored its cells there
+    # The same as path/to/file.py:function, from elsewhere.
+    elsewhere = plugin_dir / "elsewhere"
+    elsewhere.mkdir()
+    out = console_script(
+        ["eval", "../mymodule.py:estimate", "--param", "tau=0.2", "--trials", "02", "--json"], elsewhere, small.root
+    )
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["n_trials"] == 1
     # The library path gives the same numbers as calling the function and scoring it by hand.
-    trial = dataset.trials("02")[0]
+    trial = small.trials("02")[0]
     import mymodule
 
     expected = trial_rmse(mymodule.estimate(trial, tau=0.2), trial.opt_quat, trial.movement)

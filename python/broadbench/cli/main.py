@@ -23,6 +23,7 @@ from broadbench.cli import (
     results_cmd,
     search_cmd,
 )
+from broadbench.cli.options import error_line
 from broadbench.cli.output import err_console
 from broadbench.errors import BroadbenchError
 
@@ -105,7 +106,7 @@ def _report(e: Exception) -> int:
         raise e  # not an error to report on a pipe that is gone: main() ends quietly
     code = 2
     if isinstance(e, BroadbenchError):
-        text = e.one_line()
+        text = error_line(e)
     elif isinstance(e, OSError) and e.strerror:
         # A file the user named cannot be read or written (permissions, a full disk, a folder in its place).
         where = next((str(f) for f in (e.filename, e.filename2) if f is not None), None)

@@ -8,8 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
+from broadbench import checks
 from broadbench.data import cache
 from broadbench.errors import DataError
+from broadbench.readers import read_arrays
 
 IMU_FIELDS = ("imu_gyr", "imu_acc", "imu_mag")
 FIELDS = (*IMU_FIELDS, "opt_quat", "opt_pos", "movement")
@@ -86,95 +88,31 @@ def file_sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-RATE_RANGE_HZ = (1.0, 100_000.0)
-"""Sampling rates accepted (BROAD: 285.7 Hz): outside, a rate is a unit mix-up (kHz, a period in s), not a rate."""
-
-
-def scalar_field(value, field: str, where: str, hint: str = _FETCH_HINT) -> float:
-    """One number from a field that must hold exactly one (HDF5 attribute or dataset, MAT 1×1 matrix)."""
-    a = np.asarray(value)
-    if a.dtype.kind not in "iuf" or a.size != 1:
-        shown = f"{a.reshape(-1)[0].item()!r}" if a.size == 1 else f"{a.size} values"
-        raise DataError(f"field '{field}' is {shown} (dtype {a.dtype}), expected one number", where=where, hint=hint)
-    return float(a.reshape(-1)[0])
-
-
-def check_rate(rate: float, where: str) -> float:
-    lo, hi = RATE_RANGE_HZ
-    if not (np.isfinite(rate) and lo <= rate <= hi):
-        raise DataError(
-            f"sampling_rate is {rate:g} Hz, outside {lo:g}–{hi:g} Hz", where=where, hint="give the rate in Hz"
-        )
-    return rate
+def _read(path: Path) -> tuple[dict[str, np.ndarray], float, str]:
+    f = read_arrays(path, "trial", formats=("hdf5", "mat"), names=(*FIELDS, "sampling_rate", "info"), hint=_FETCH_HINT)
+    f.require(FIELDS, hint=_FETCH_HINT)
+    arrays = {name: f.arrays[name] for name in FIELDS}
+    rate = checks.rate(f.sampling_rate(hint=_FETCH_HINT), str(path), "field 'sampling_rate'", hint=_FETCH_HINT)
+    if f.format == "mat":
+        # MAT v5 stores every vector as a matrix.
+        arrays["movement"] = np.asarray(arrays["movement"]).reshape(-1)
+        info = _text(f.arrays.get("info", ""))
+    else:
+        info = _text(f.attrs.get("info", ""))
+    return arrays, rate, info
 
 
 def _text(value) -> str:
+    """The ``info`` text: bytes decoded as UTF-8 (undecodable bytes shown, not fatal), arrays by first item."""
     if isinstance(value, bytes):
         return value.decode("utf-8", errors="replace")
     a = np.asarray(value)
-    return str(a.reshape(-1)[0]) if a.size else ""
-
-
-def _read_hdf5(path: Path) -> tuple[dict[str, np.ndarray], float, str]:
-    import h5py
-
-    where = str(path)
-    try:
-        with h5py.File(path, "r") as f:
-            arrays = {}
-            for name in FIELDS:
-                if name not in f:
-                    raise DataError(f"field '{name}' is missing", where=where, hint=_FETCH_HINT)
-                if not isinstance(f[name], h5py.Dataset):
-                    raise DataError(
-                        f"field '{name}' is an HDF5 group, expected a dataset", where=where, hint=_FETCH_HINT
-                    )
-                arrays[name] = f[name][()]
-            if "sampling_rate" not in f.attrs:
-                raise DataError("attribute 'sampling_rate' is missing", where=where, hint=_FETCH_HINT)
-            rate = scalar_field(f.attrs["sampling_rate"], "sampling_rate", where)
-            return arrays, rate, _text(f.attrs.get("info", ""))
-    except DataError:
-        raise
-    except (OSError, KeyError, ValueError, TypeError) as e:
-        raise DataError(f"not a readable HDF5 file ({e})", where=where, hint=_FETCH_HINT) from None
-
-
-def loadmat(path: Path, hint: str = _FETCH_HINT) -> dict:
-    """``scipy.io.loadmat`` with one-line errors: an empty file, MAT v7.3 (HDF5 inside), anything unreadable."""
-    import scipy.io
-    from scipy.io.matlab import MatReadError
-
-    where = str(path)
-    if path.stat().st_size == 0:
-        raise DataError("empty file (0 bytes)", where=where, hint=hint)
-    try:
-        return scipy.io.loadmat(path)
-    except NotImplementedError:  # scipy reads MAT v4–v7; v7.3 is HDF5 inside
-        raise DataError(
-            "MAT v7.3 file, which is HDF5 inside and not read as MAT",
-            where=where,
-            hint="use the HDF5 copy (data_hdf5/), or save it in MATLAB as v5/v7 with save(..., '-v7')",
-        ) from None
-    except (OSError, ValueError, TypeError, EOFError, MatReadError) as e:
-        raise DataError(f"not a readable MAT v5 file ({e})", where=where, hint=hint) from None
-
-
-def _read_mat(path: Path) -> tuple[dict[str, np.ndarray], float, str]:
-    where = str(path)
-    mat = loadmat(path)
-    for name in (*FIELDS, "sampling_rate"):
-        if name not in mat:
-            raise DataError(f"field '{name}' is missing", where=where, hint=_FETCH_HINT)
-    arrays = {name: mat[name] for name in FIELDS}
-    arrays["movement"] = np.asarray(arrays["movement"]).reshape(-1)
-    return arrays, scalar_field(mat["sampling_rate"], "sampling_rate", where), _text(mat.get("info", np.array([""])))
+    return _text(a.reshape(-1)[0].item()) if a.size else ""
 
 
 def validate_arrays(arrays: dict[str, np.ndarray], rate: float, where: str) -> dict[str, np.ndarray]:
     """Checks shapes, dtypes and values; returns float64 / bool contiguous copies."""
-    check_rate(rate, where)
-    n = None
+    checks.rate(rate, where)
     out: dict[str, np.ndarray] = {}
     for name in FIELDS:
         a = np.asarray(arrays[name])
@@ -185,36 +123,20 @@ def validate_arrays(arrays: dict[str, np.ndarray], rate: float, where: str) -> d
                 raise DataError("field 'movement' has values other than 0/1", where=where)
             a = a.astype(bool)
         else:
-            if a.ndim != 2 or a.shape[1] != _WIDTH[name]:
-                raise DataError(f"field '{name}' has shape {a.shape}, expected (N, {_WIDTH[name]})", where=where)
-            if not np.issubdtype(a.dtype, np.floating):
-                raise DataError(f"field '{name}' has dtype {a.dtype}, expected floating point", where=where)
-            a = np.ascontiguousarray(a, dtype=np.float64)
-        if n is None:
-            n = len(a)
-        elif len(a) != n:
-            raise DataError(f"field '{name}' has {len(a)} samples, expected {n} like imu_gyr", where=where)
+            a = checks.rows(a, _WIDTH[name], f"field '{name}'", where)
         out[name] = a
-    if n == 0:
+    if checks.same_length(out, where) == 0:
         raise DataError("the trial has no samples (every field has 0 rows)", where=where, hint=_FETCH_HINT)
     for name in IMU_FIELDS:
-        bad = ~np.isfinite(out[name]).all(axis=1)
-        if bad.any():
-            raise DataError(
-                f"field '{name}' has NaN/Inf at sample {int(np.argmax(bad))}",
-                where=where,
-                hint="IMU channels must be finite; repair or drop those samples",
-            )
-    q = out["opt_quat"]
-    finite = np.isfinite(q).all(axis=1)
-    norms = np.linalg.norm(q[finite], axis=1)
-    if norms.size and np.abs(norms - 1.0).max() > 1e-3:
-        k = int(np.flatnonzero(finite)[np.argmax(np.abs(norms - 1.0))])
-        raise DataError(
-            f"field 'opt_quat' is not a unit quaternion at sample {k} (norm {np.linalg.norm(q[k]):.4f})",
-            where=where,
-            hint="ground truth must be unit quaternions, w first",
-        )
+        checks.finite(out[name], f"field '{name}'", where, hint=checks.FINITE_IMU_HINT)
+    checks.unit_norm(
+        out["opt_quat"],
+        "field 'opt_quat'",
+        where,
+        tol=1e-3,
+        skip_nan=True,
+        hint="ground truth must be unit quaternions, w first",
+    )
     return out
 
 
@@ -228,13 +150,7 @@ def load_trial(
     if (cached := cache.load(path)) is not None:
         a, rate, info, sha256 = cached
     else:
-        suffix = path.suffix.lower()
-        if suffix in (".hdf5", ".h5"):
-            arrays, rate, info = _read_hdf5(path)
-        elif suffix == ".mat":
-            arrays, rate, info = _read_mat(path)
-        else:
-            raise DataError(f"unknown trial file type '{suffix}'", where=str(path), hint="use .hdf5 or .mat")
+        arrays, rate, info = _read(path)
         a = validate_arrays(arrays, rate, str(path))
         sha256 = file_sha256(path)
         cache.store(path, a, rate, info, sha256)

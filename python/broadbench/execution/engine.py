@@ -6,28 +6,29 @@ import itertools
 import math
 import os
 import re
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager
 from dataclasses import dataclass
 
 import numpy as np
 
-from broadbench.algorithms import get
+from broadbench.algorithms import Algorithm, get
+from broadbench.algorithms.plugins import SpeedNote
 from broadbench.data.dataset import Group
 from broadbench.errors import SelectionError
-from broadbench.evaluation import MISSING, OK, GridResult, expand_grid
-from broadbench.execution.pool import WorkerPool
+from broadbench.execution.pool import ThreadPool, WorkerPool
 from broadbench.execution.worker import Chunk, ChunkResult, TrialRef, prime, run_chunk
+from broadbench.results import MISSING, OK, GridResult, expand_grid
 from broadbench.store import ResultsStore
 
 KERNEL_CELLS_PER_CHUNK = 8192
-"""A fused-kernel chunk: ~0.8 s of kernel time on the paper's trials, so a kill loses little, while the
-per-call costs (converting the trials, ~30 ms; one store transaction) stay a few percent of the run
-(half as large a chunk made the Mahony grid search 0.4 s slower)."""
+"""A fused-kernel chunk: large enough that the per-call costs (converting the trials, one store
+transaction) stay a few percent of its kernel time, small enough that a kill loses under a second of
+work. ``make bench`` measures the search end to end against the kernel alone."""
 KERNEL_LANES = 64
 """Settings per chunk are a multiple of this: the f32 Rust kernels step four 16-lane AVX-512 registers
-(64 settings) at once, and a smaller chunk leaves registers idle (a chunk of 16 runs ~2× slower)."""
+(64 settings) at once, and a smaller chunk leaves registers idle."""
 DASK_CONNECT_TIMEOUT_S = 10.0
 MAX_JOBS = 4 * (os.cpu_count() or 1)
 """More worker processes than this only contend for the cores (and each holds a copy of what it loads)."""
@@ -35,6 +36,11 @@ MAX_CELLS = 5_000_000
 """Settings × trials one run may hold: its result arrays take ~60 bytes a cell (300 MB here), and at the
 Rust kernels' ~1 s per 10⁴ cells on the paper's trials it is hours of work (the paper's Mahony grid on 39
 trials is 160 000 cells). Counted before the grid is expanded."""
+
+Progress = Callable[[int, str], AbstractContextManager[Callable[[int], None]]]
+"""How a run reports progress: ``progress(total, label)`` opens a display of ``total`` cells for the
+run named ``label`` and yields ``advance(n)``, called as each chunk of ``n`` cells lands. The CLI
+supplies a progress bar; the library draws nothing itself."""
 
 
 @dataclass
@@ -111,43 +117,20 @@ def _store(store: ResultsStore, result: ChunkResult, version: str) -> None:
 
 
 @contextmanager
-def _progress(enabled: bool, total: int, label: str) -> Iterator:
-    if not enabled or total == 0:
-        yield lambda n: None
-        return
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
-
-    from broadbench.cli.output import err_console
-
-    columns = (
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("settings×trials"),
-        TextColumn("[progress.data.speed]{task.fields[rate]}"),
-        TimeRemainingColumn(),
-    )
-    with Progress(*columns, console=err_console, transient=False) as bar:
-        task = bar.add_task(label, total=total, rate="")
-
-        def advance(n: int) -> None:
-            bar.advance(task, n)
-            speed = bar.tasks[task].speed
-            bar.update(task, rate=f"{speed:.1f}/s" if speed else "")
-
-        yield advance
+def _silent(total: int, label: str) -> Iterator[Callable[[int], None]]:
+    yield lambda n: None
 
 
 def run_grid(
     trials: list,
-    algorithm: str,
+    algorithm: Algorithm | str,
     grid,
     variant: str | None = None,
     *,
     store: ResultsStore | None = None,
     jobs: int = 1,
     scheduler: str | None = None,
-    progress: bool = False,
+    progress: Progress | None = None,
     groups: Sequence[Group] = (),
     n_trials_total: int | None = None,
     pool: WorkerPool | None = None,
@@ -161,9 +144,10 @@ def run_grid(
     the store in one transaction, so an interrupted run resumes where it stopped. ``pool`` (from
     :func:`worker_pool`) reuses one pool across calls, as an optimiser's many small steps want.
     ``timeout_s`` bounds each cell of a Python algorithm: one that overruns is stopped and stored as failed
-    (so are the cells of a worker process that dies).
+    (so are the cells of a worker process that dies). ``progress`` (see :data:`Progress`) is told of every
+    chunk that lands.
     """
-    algo = get(algorithm)
+    algo = algorithm if isinstance(algorithm, Algorithm) else get(algorithm)
     variant, _ = algo.resolve(variant, {})
     check_jobs(jobs)
     if scheduler:
@@ -180,14 +164,17 @@ def run_grid(
     fused = algo.grid_kernel is not None
     chunks = _chunks(algo, variant, settings, trials, missing, fused)
 
-    # The result is what was found plus each chunk as it lands: no second lookup (~0.3 s a grid).
+    # The result is what was found plus each chunk as it lands: a second lookup would read the whole grid again.
     where = {_key(c): (srows, tcols) for c, srows, tcols in chunks}
-    with _progress(progress, n_missing, f"{algorithm}:{variant}") as advance:
+    note = SpeedNote(algo, n_missing, 1 if jobs == 1 or scheduler else jobs)
+    display = progress if progress is not None and n_missing else _silent
+    with display(n_missing, f"{algo.name}:{variant}") as advance:
 
         def land(result: ChunkResult) -> None:
             _store(store, result, algo.version)
             _fill(found, *where[_key(result.chunk)], result)
             advance(result.chunk.n_cells)
+            note.add(result.runtime_s)
 
         todo = [c for c, _, _ in chunks]
         if scheduler:
@@ -201,7 +188,7 @@ def run_grid(
                 land(run_chunk(chunk, [trials[j] for j in tcols]))
         else:
             # A plugin runs in worker processes even with one job: one that crashes fails its cells alone.
-            with worker_pool(jobs, trials, timeout_s) as fresh:
+            with worker_pool(jobs, trials, timeout_s, threads=algo.releases_gil) as fresh:
                 fresh.run(todo, land)
 
     found.n_trials_total = n_trials_total or _total(trials)
@@ -234,9 +221,17 @@ def _total(trials: list) -> int:
 
 
 @contextmanager
-def worker_pool(jobs: int, trials: list, timeout_s: float | None = None) -> Iterator[WorkerPool]:
-    """Worker processes, forked so that they inherit the already loaded ``trials``."""
+def worker_pool(
+    jobs: int, trials: list, timeout_s: float | None = None, threads: bool = False
+) -> Iterator[WorkerPool | ThreadPool]:
+    """Worker processes, forked so that they inherit the already loaded ``trials``; with ``threads``
+    (algorithms that release the GIL, ``Algorithm.releases_gil``) and no timeout, a thread pool in this
+    process, which needs no pickling and no worker start-up (and isolates nothing)."""
     prime(trials)
+    if threads and timeout_s is None:
+        with ThreadPool(check_jobs(jobs)) as threaded:
+            yield threaded
+        return
     with WorkerPool(check_jobs(jobs), check_timeout(timeout_s)) as pool:
         yield pool
 
@@ -280,7 +275,9 @@ def _run_dask(scheduler: str, chunks: list[Chunk], land) -> None:
     try:
         from distributed import Client, as_completed
     except ImportError:
-        raise SelectionError("--scheduler needs dask.distributed", hint="pip install 'dask[distributed]'") from None
+        raise SelectionError(
+            "a Dask scheduler needs dask.distributed", hint="pip install 'dask[distributed]'", argument="scheduler"
+        ) from None
     try:
         client = Client(scheduler, timeout=DASK_CONNECT_TIMEOUT_S, set_as_default=False)
     except (OSError, TimeoutError) as e:

@@ -18,10 +18,13 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterable
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor
+from concurrent.futures import wait as futures_wait
 from multiprocessing.connection import wait
 
-from broadbench.evaluation import FAILED, _reason
+from broadbench.evaluation import _reason
 from broadbench.execution.worker import Chunk, ChunkResult, run_chunk
+from broadbench.results import FAILED
 
 PARENT_POLL_S = 0.5
 """How often a worker checks that its parent is alive."""
@@ -156,3 +159,29 @@ class WorkerPool:
         )
         self._workers[self._workers.index(w)] = _Worker(self._ctx)
         land(failed_result(chunk, reason))
+
+
+class ThreadPool:
+    """Threads in this process, for algorithms that release the GIL: no start-up and no pickling, and no
+    isolation either (a crash ends the run), so a timeout always gets :class:`WorkerPool`."""
+
+    def __init__(self, jobs: int):
+        self._executor = ThreadPoolExecutor(max_workers=jobs)
+
+    def __enter__(self) -> ThreadPool:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._executor.shutdown(cancel_futures=True)
+
+    def run(self, chunks: Iterable[Chunk], land: Callable[[ChunkResult], None]) -> None:
+        pending = {self._executor.submit(run_chunk, c) for c in chunks}
+        try:
+            while pending:
+                done, pending = futures_wait(pending, return_when=FIRST_COMPLETED)
+                for f in done:
+                    land(f.result())
+        except BaseException:
+            for f in pending:
+                f.cancel()
+            raise

@@ -26,22 +26,22 @@ rotated into ENU.
 from __future__ import annotations
 
 import json
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from broadbench import checks
 from broadbench.atomic import atomic_write
 from broadbench.data import load_trial
 from broadbench.data.dataset import check_trial_name, check_unique_names
-from broadbench.data.trial import check_rate, loadmat, scalar_field
 from broadbench.errors import DataError
 from broadbench.frames import quat_rotate
 from broadbench.prep.align import AlignResult, align
 from broadbench.prep.annotate import Annotation, annotate_motion
 from broadbench.prep.sync import SyncResult, sync
 from broadbench.prep.write import FORMATS, TrialRecord, write_dataset, write_trial
+from broadbench.readers import read_arrays
 
 _RAW_HINT = "see `broadbench prep build --help` for the raw file fields"
 
@@ -79,55 +79,15 @@ class SyncedRecording:
 
 
 def _read_fields(path: Path, names: tuple[str, ...]) -> tuple[dict[str, np.ndarray], float]:
-    suffix = path.suffix.lower()
-    where = str(path)
-    if not path.is_file():
-        raise DataError("file not found", where=where)
-    try:
-        if suffix in (".hdf5", ".h5"):
-            import h5py
-
-            with h5py.File(path, "r") as f:
-                for n in (*names, "sampling_rate"):
-                    if n in f and not isinstance(f[n], h5py.Dataset):
-                        raise DataError(
-                            f"field '{n}' is an HDF5 group, expected a dataset", where=where, hint=_RAW_HINT
-                        )
-                raw = {n: f[n][()] for n in names if n in f}
-                rate = f.attrs.get("sampling_rate", f["sampling_rate"][()] if "sampling_rate" in f else None)
-        elif suffix == ".mat":
-            m = loadmat(path, _RAW_HINT)
-            raw, rate = {n: m[n] for n in names if n in m}, m.get("sampling_rate")
-        elif suffix == ".npz":
-            with np.load(path, allow_pickle=False) as z:
-                raw, rate = {n: z[n] for n in names if n in z}, z["sampling_rate"] if "sampling_rate" in z else None
-        else:
-            raise DataError(f"unknown recording file type '{suffix}'", where=where, hint="use .hdf5, .mat or .npz")
-    except DataError:
-        raise
-    except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile) as e:
-        raise DataError(f"not a readable recording ({e})", where=where, hint=_RAW_HINT) from None
-    for n in names:
-        if n not in raw:
-            raise DataError(f"field '{n}' is missing", where=where, hint=_RAW_HINT)
-    if rate is None:
-        raise DataError("field 'sampling_rate' is missing", where=where, hint=_RAW_HINT)
-    rate = check_rate(scalar_field(rate, "sampling_rate", where, _RAW_HINT), where)
-    out = {}
-    for n in names:
-        width = 4 if n == "opt_quat" else 3
-        a = np.asarray(raw[n])
-        if a.ndim != 2 or a.shape[1] != width:
-            raise DataError(f"field '{n}' has shape {a.shape}, expected (N, {width})", where=where, hint=_RAW_HINT)
-        if a.dtype.kind not in "iuf":  # complex or text would be cast with a warning, or not at all
-            raise DataError(f"field '{n}' has dtype {a.dtype}, expected real numbers", where=where, hint=_RAW_HINT)
-        if len(a) == 0:
-            raise DataError(f"field '{n}' has no samples", where=where, hint=_RAW_HINT)
-        out[n] = np.ascontiguousarray(a, dtype=float)
-    if len({len(a) for a in out.values()}) != 1:
-        raise DataError(
-            "fields have different lengths: " + ", ".join(f"{n} {len(a)}" for n, a in out.items()), where=where
-        )
+    f = read_arrays(path, "recording", names=(*names, "sampling_rate"), hint=_RAW_HINT)
+    f.require(names, hint=_RAW_HINT)
+    rate = checks.rate(f.sampling_rate(hint=_RAW_HINT), str(path), "field 'sampling_rate'", hint=_RAW_HINT)
+    out = {
+        n: checks.rows(f.arrays[n], 4 if n == "opt_quat" else 3, f"field '{n}'", str(path), kind=None, hint=_RAW_HINT)
+        for n in names
+    }
+    if checks.same_length(out, str(path)) == 0:
+        raise DataError("the recording has no samples", where=str(path), hint=_RAW_HINT)
     return out, rate
 
 
@@ -135,13 +95,7 @@ def read_imu(path: str | Path) -> ImuRecording:
     path = Path(path)
     f, rate = _read_fields(path, ("imu_gyr", "imu_acc", "imu_mag"))
     for n, a in f.items():
-        bad = ~np.isfinite(a).all(axis=1)
-        if bad.any():
-            raise DataError(
-                f"field '{n}' has NaN/Inf at sample {int(np.argmax(bad))}",
-                where=str(path),
-                hint="IMU channels must be finite; repair or drop those samples",
-            )
+        checks.finite(a, f"field '{n}'", str(path), hint=checks.FINITE_IMU_HINT)
     return ImuRecording(f["imu_gyr"], f["imu_acc"], f["imu_mag"], rate, path)
 
 
