@@ -25,6 +25,7 @@ FLAGS = {
     "optimize": "--optimize",
     "refine": "--refine",
     "scheduler": "--scheduler",
+    "timeout_s": "--timeout",
     "trials": "--trials",
 }
 """The option each library argument is given by, for errors that name an argument (``BroadbenchError.argument``)."""

@@ -11,7 +11,7 @@ import typer
 from broadbench import trials_note
 from broadbench.cli.options import DataOpt, JsonOpt, TrialsOpt
 from broadbench.cli.output import console, fmt, print_json, print_table
-from broadbench.cli.search_cmd import BootstrapOpt, SeedOpt, StoreOpt
+from broadbench.cli.search_cmd import RankBootstrapOpt, SeedOpt, StoreOpt
 from broadbench.errors import DataError, SelectionError
 from broadbench.metrics import Metric
 from broadbench.search.ranking import AT_CHOICES, Ranking, RankStudy, entries_from_store, rank_study
@@ -34,7 +34,7 @@ def rank_(
     alpha: Annotated[float, typer.Option("--alpha", help="significance level of the Holm-corrected tests")] = 0.05,
     pairs: Annotated[bool, typer.Option("--pairs", help="also print every pairwise test")] = False,
     seed: SeedOpt = 0,
-    bootstrap: BootstrapOpt = N_BOOTSTRAP,
+    bootstrap: RankBootstrapOpt = N_BOOTSTRAP,
     store: StoreOpt = Path(DEFAULT_STORE),
     data: DataOpt = None,
     trials: TrialsOpt = None,

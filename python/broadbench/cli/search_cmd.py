@@ -49,6 +49,15 @@ TimeoutOpt = Annotated[
     ),
 ]
 SeedOpt = Annotated[int, typer.Option("--seed", min=0, help="seed of the bootstrap and the optimiser (≥ 0)")]
+RankBootstrapOpt = Annotated[
+    int,
+    typer.Option(
+        "--bootstrap",
+        min=0,
+        max=MAX_BOOTSTRAP,
+        help=f"bootstrap resamples of the rank distribution, 0–{MAX_BOOTSTRAP} (0 turns it off)",
+    ),
+]
 BootstrapOpt = Annotated[
     int,
     typer.Option(

@@ -106,8 +106,13 @@ def _text(value) -> str:
     """The ``info`` text: bytes decoded as UTF-8 (undecodable bytes shown, not fatal), arrays by first item."""
     if isinstance(value, bytes):
         return value.decode("utf-8", errors="replace")
+    if isinstance(value, str):
+        return value
     a = np.asarray(value)
-    return _text(a.reshape(-1)[0].item()) if a.size else ""
+    if not a.size:
+        return ""
+    first = a.reshape(-1)[0].item()
+    return first.decode("utf-8", errors="replace") if isinstance(first, bytes) else str(first)
 
 
 def validate_arrays(arrays: dict[str, np.ndarray], rate: float, where: str) -> dict[str, np.ndarray]:

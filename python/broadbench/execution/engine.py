@@ -198,7 +198,9 @@ def run_grid(
 def check_jobs(jobs: int) -> int:
     if not 1 <= jobs <= MAX_JOBS:
         raise SelectionError(
-            f"--jobs {jobs} is not a number of processes from 1 to {MAX_JOBS} (4 per CPU core)", hint="e.g. --jobs 2"
+            f"jobs={jobs} is not a positive number of processes up to {MAX_JOBS} (4 per CPU core)",
+            hint="e.g. 2",
+            argument="jobs",
         )
     return jobs
 
@@ -210,7 +212,7 @@ def check_cells(grid, n_trials: int) -> None:
         raise SelectionError(
             f"the grid has {n_settings} settings × {n_trials} trials = {n_settings * n_trials:.3g} cells, "
             f"more than the limit of {MAX_CELLS:.0e}",
-            hint="use a coarser --grid step, fewer --trials, or --optimize --budget N",
+            hint="use a coarser grid step, fewer trials, or a continuous search with a budget (--optimize --budget N)",
         )
 
 
@@ -238,7 +240,9 @@ def worker_pool(
 
 def check_timeout(timeout_s: float | None) -> float | None:
     if timeout_s is not None and not (math.isfinite(timeout_s) and timeout_s > 0):
-        raise SelectionError(f"--timeout {timeout_s} is not a positive number of seconds", hint="e.g. --timeout 60")
+        raise SelectionError(
+            f"timeout_s={timeout_s} is not a positive number of seconds", hint="e.g. 60", argument="timeout_s"
+        )
     return timeout_s
 
 
@@ -265,8 +269,9 @@ def check_scheduler(address: str) -> str:
     m = _ADDRESS.fullmatch(address.strip())
     if not m or not 0 < int(m[3]) < 65536:
         raise SelectionError(
-            f"--scheduler '{address}' is not a scheduler address",
+            f"scheduler '{address}' is not a scheduler address",
             hint="give tcp://HOST:PORT (port 1–65535), e.g. tcp://127.0.0.1:8786",
+            argument="scheduler",
         )
     return address.strip()
 
