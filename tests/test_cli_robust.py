@@ -150,6 +150,7 @@ def test_usage_errors_are_one_line_exit_2(argv, says, cli_env, capsys):
         (["search", "madgwick", "--grid", "beta=log:0.01:1:99999999999"], "values, more than 1000000"),
         (["results", "list", "--store", "junk.sqlite"], "not a broadbench results store"),
         (["data", "list", "--trials", ",,"], "the selection ',,' names no trial"),
+        (["data", "info", "\u00b2"], "no trial matches '\u00b2'"),  # a digit to str.isdigit, found by the property test
         (["search", "vqf", "--optimize", "--grid", "tauAcc=5"], "is a single value; --optimize searches between"),
         (["results", "list", "--store", "foreign.sqlite"], "not a broadbench results store (tables: notes)"),
     ],

@@ -47,7 +47,7 @@ class TrialEntry:
     @property
     def number(self) -> int | None:
         head = self.name.split("_", 1)[0]
-        return int(head) if head.isdigit() else None
+        return int(head) if head.isascii() and head.isdigit() else None
 
     def path(self) -> Path:
         """Preferred file: HDF5 where present, else MAT."""
@@ -124,10 +124,10 @@ class Dataset:
                     f"unknown group '{group}'", hint="known groups: " + ", ".join(g.name for g in self.groups)
                 )
             return {e.name for e in self.entries if group in e.groups}
-        if m := re.fullmatch(r"(\d+)-(\d+)", token):
+        if m := re.fullmatch(r"([0-9]+)-([0-9]+)", token):
             lo, hi = int(m[1]), int(m[2])
             return {e.name for e in self.entries if e.number is not None and lo <= e.number <= hi}
-        if token.isdigit():
+        if token.isascii() and token.isdigit():  # '²' is a digit to str.isdigit, not to int()
             return {e.name for e in self.entries if e.number == int(token)}
         if any(c in token for c in "*?["):
             return {e.name for e in self.entries if fnmatch.fnmatchcase(e.name, token)}

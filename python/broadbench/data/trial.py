@@ -68,7 +68,7 @@ class Trial:
     @property
     def number(self) -> int | None:
         head = self.name.split("_", 1)[0]
-        return int(head) if head.isdigit() else None
+        return int(head) if head.isascii() and head.isdigit() else None
 
     def first_valid_reference(self) -> np.ndarray:
         valid = np.flatnonzero(np.isfinite(self.opt_quat).all(axis=1))
