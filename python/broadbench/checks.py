@@ -40,9 +40,12 @@ def rows(
 
     ``kind`` is the dtype family the input must have (``np.floating``, ``np.number``), or None to
     convert whatever NumPy can."""
-    a = np.asarray(a) if kind is not None else np.asarray(a, dtype=np.float64)
+    a = np.asarray(a)
     if a.ndim != 2 or a.shape[1] != width:
         raise DataError(f"{_has(subject)} shape {a.shape}, expected ({n or 'N'}, {width})", where=where, hint=hint)
+    # Complex numbers would lose their imaginary part with only a warning, and text would not convert.
+    if a.dtype.kind not in "biuf":
+        raise DataError(f"{_has(subject)} dtype {a.dtype}, expected real numbers", where=where, hint=hint)
     if kind is not None and not np.issubdtype(a.dtype, kind):
         expected = "floating point" if kind is np.floating else "numbers"
         raise DataError(f"{_has(subject)} dtype {a.dtype}, expected {expected}", where=where, hint=hint)
@@ -88,11 +91,20 @@ def unit_norm(
         )
 
 
-def rate(value, where: str | None, subject: str = "sampling_rate") -> float:
-    """A sampling rate: a positive, finite number of Hz."""
-    value = float(np.asarray(value, dtype=float).reshape(-1)[0])
-    if not (np.isfinite(value) and value > 0):
-        raise DataError(f"{subject} is {value}, expected a positive rate in Hz", where=where)
+RATE_RANGE_HZ = (1.0, 100_000.0)
+"""Sampling rates accepted (BROAD: 285.7 Hz); outside, a number is a unit mix-up (kHz, a period in s), not a rate."""
+
+
+def rate(value, where: str | None, subject: str = "sampling_rate", *, hint: str | None = None) -> float:
+    """A sampling rate: exactly one real number (an attribute, a 1×1 matrix) of Hz in :data:`RATE_RANGE_HZ`."""
+    a = np.asarray(value)
+    if a.dtype.kind not in "iuf" or a.size != 1:
+        shown = f"{a.reshape(-1)[0].item()!r}" if a.size == 1 else f"{a.size} values"
+        raise DataError(f"{subject} is {shown} (dtype {a.dtype}), expected one number", where=where, hint=hint)
+    value = float(a.reshape(-1)[0])
+    lo, hi = RATE_RANGE_HZ
+    if not (np.isfinite(value) and lo <= value <= hi):
+        raise DataError(f"{subject} is {value:g} Hz, outside {lo:g}–{hi:g} Hz", where=where, hint="give the rate in Hz")
     return value
 
 

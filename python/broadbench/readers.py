@@ -7,6 +7,7 @@ named arrays; each caller checks the arrays it takes with :mod:`broadbench.check
 from __future__ import annotations
 
 import csv
+import zipfile
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -67,11 +68,16 @@ def read_arrays(
         raise DataError("file not found", where=str(path), hint=hint)
     fmt = format_of(path, formats, what)
     wanted = set(names) if names is not None else None
+    if path.stat().st_size == 0:
+        raise DataError("empty file (0 bytes)", where=str(path), hint=hint)
     try:
         if fmt == "hdf5":
             import h5py
 
             with h5py.File(path, "r") as f:
+                for k in wanted or ():
+                    if k in f and not isinstance(f[k], h5py.Dataset):
+                        raise DataError(f"field '{k}' is an HDF5 group, expected a dataset", where=str(path), hint=hint)
                 arrays = {
                     k: f[k][()] for k in f.keys() if isinstance(f[k], h5py.Dataset) and (wanted is None or k in wanted)
                 }
@@ -79,13 +85,25 @@ def read_arrays(
             return ArrayFile(path, fmt, arrays, attrs)
         if fmt == "mat":
             import scipy.io
+            from scipy.io.matlab import MatReadError
 
-            mat = scipy.io.loadmat(path)
+            try:
+                mat = scipy.io.loadmat(path)
+            except MatReadError as e:  # not a ValueError: "appears to be truncated", a bad header
+                raise DataError(f"not a readable MAT v5 file ({e})", where=str(path), hint=hint) from None
+            except NotImplementedError:  # scipy reads MAT v4–v7; v7.3 is HDF5 inside
+                raise DataError(
+                    "MAT v7.3 file, which is HDF5 inside and not read as MAT",
+                    where=str(path),
+                    hint="use the HDF5 copy (data_hdf5/), or save it in MATLAB as v5/v7 with save(..., '-v7')",
+                ) from None
             arrays = {k: v for k, v in mat.items() if not k.startswith("__") and (wanted is None or k in wanted)}
             return ArrayFile(path, fmt, arrays)
-        with np.load(path) as z:
+        with np.load(path, allow_pickle=False) as z:
             return ArrayFile(path, fmt, {k: z[k] for k in z.files if wanted is None or k in wanted})
-    except (OSError, KeyError, ValueError, TypeError, EOFError) as e:
+    except DataError:
+        raise
+    except (OSError, KeyError, ValueError, TypeError, EOFError, zipfile.BadZipFile) as e:
         raise DataError(f"not a readable {_NAMES[fmt]} file ({e})", where=str(path), hint=hint) from None
 
 
@@ -104,8 +122,12 @@ def load_estimates(path: str | Path) -> dict[str, np.ndarray]:
 
 def _read_csv(path: Path) -> np.ndarray:
     try:
-        with open(path, newline="") as f:
+        with open(path, newline="", encoding="utf-8") as f:
             rows = list(csv.reader(f))
+    except UnicodeDecodeError as e:
+        raise DataError(
+            f"not UTF-8 text (byte {e.object[e.start]:#04x} at offset {e.start})", where=str(path)
+        ) from None
     except OSError as e:
         raise DataError(f"cannot read estimates ({e})", where=str(path)) from None
     if rows and not _is_number(rows[0][0]):

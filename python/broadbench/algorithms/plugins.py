@@ -233,6 +233,13 @@ def _import_plugin_module(module_name: str):
             f"plugin module '{module_name}' cannot be imported ({e})",
             hint="install it or run from the folder that holds it, or give path/to/file.py:function",
         ) from None
+    except BaseException as e:
+        if isinstance(e, KeyboardInterrupt):
+            raise
+        what = f"{type(e).__name__}: {' '.join(str(e).split())}"[:300]
+        raise SelectionError(
+            f"plugin module '{module_name}' failed while importing ({what})", hint="fix the module"
+        ) from None
     if path is not None and Path(getattr(module, "__file__", "") or "").resolve() != path:
         raise SelectionError(
             f"plugin file '{path}' is shadowed by the module '{module_name}' at {module.__file__}",

@@ -48,10 +48,11 @@ def compare_(
     The TAGP setting is the best of every setting stored for the algorithm on the selected trials (what
     the leaderboard and `results show` name), or of one search run (--run-a/--run-b); when the store holds
     none, the algorithm is searched first as `broadbench search` would, and the caption says so."""
+    settings = [parse_params(p, opt) if p else None for p, opt in ((param_a, "--param-a"), (param_b, "--param-b"))]
     selected, options = selection(data, trials, store, jobs, scheduler, json)
     sides = [
-        side(selected, *parse_target(t), parse_params(p) if p else None, run=r, **options)
-        for t, p, r in ((a, param_a, run_a), (b, param_b, run_b))
+        side(selected, *parse_target(t), s, run=r, **options)
+        for t, s, r in zip((a, b), settings, (run_a, run_b), strict=True)
     ]
     result = compare(sides[0], sides[1], options["groups"], metric)
     if json:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from typing import Any
 
@@ -71,17 +72,13 @@ app.add_typer(prep_cmd.app, name="prep")
 
 
 def run(argv: list[str] | None = None) -> int:
-    """Runs the CLI; returns the exit code (0 ok, 2 bad input or data, 1 interrupted)."""
+    """Runs the CLI; returns the exit code: 0 ok, 2 bad usage, input or data, 1 a bug (one line, the traceback
+    with --debug), 130 interrupted. Without --debug nothing prints a traceback."""
     _state["debug"] = "--debug" in (argv if argv is not None else sys.argv[1:])
     try:
         rc = app(args=argv, standalone_mode=False)
         if rc == 130:  # typer swallows Ctrl-C and returns 130
             raise KeyboardInterrupt
-    except BroadbenchError as e:
-        if _state["debug"]:
-            raise
-        err_console.print(Text.assemble(("error:", "red"), " ", error_line(e)), highlight=False)
-        return 2
     except typer.Exit as e:
         return e.exit_code
     except typer.Abort:
@@ -91,13 +88,50 @@ def run(argv: list[str] | None = None) -> int:
         err_console.print("interrupted — results stored so far are kept; run the same command to resume")
         return 130
     except _USAGE_ERRORS as e:
-        e.show()
+        # A missing command: the help is already printed (typer's rich help goes to stdout); exit 2 so a
+        # script whose command came out empty notices.
+        if type(e).__name__ != "NoArgsIsHelpError":
+            e.show()
         return e.exit_code
+    except Exception as e:
+        if _state["debug"]:
+            raise
+        return _report(e)
     return rc if isinstance(rc, int) else 0
 
 
+def _report(e: Exception) -> int:
+    """One line for an exception that reached the top: a user error (exit 2) or a bug (exit 1)."""
+    if isinstance(e, BrokenPipeError):
+        raise e  # not an error to report on a pipe that is gone: main() ends quietly
+    code = 2
+    if isinstance(e, BroadbenchError):
+        text = error_line(e)
+    elif isinstance(e, OSError) and e.strerror:
+        # A file the user named cannot be read or written (permissions, a full disk, a folder in its place).
+        where = next((str(f) for f in (e.filename, e.filename2) if f is not None), None)
+        text = f"{where}: {e.strerror}" if where else e.strerror
+    elif isinstance(e, MemoryError):
+        text = "out of memory — select fewer trials or settings (--trials, a coarser --grid, --optimize)"
+    else:
+        code = 1
+        text = (
+            f"internal error ({type(e).__name__}: {' '.join(str(e).split())[:300]}) — "
+            "run again with --debug for the traceback, and please report it"
+        )
+    err_console.print(Text.assemble(("error:", "red"), " ", text), highlight=False)
+    return code
+
+
 def main() -> None:
-    sys.exit(run())
+    try:
+        code = run()
+        sys.stdout.flush()
+    except BrokenPipeError:
+        # The reader went away (`broadbench data list | head -1`): stop quietly, with no traceback at exit.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        code = 1
+    sys.exit(code)
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated
 
@@ -28,6 +29,7 @@ FLAGS = {
     "optimize": "--optimize",
     "refine": "--refine",
     "scheduler": "--scheduler",
+    "timeout_s": "--timeout",
     "trials": "--trials",
 }
 """The option each library argument is given by, for errors that name an argument (``BroadbenchError.argument``)."""
@@ -39,14 +41,41 @@ def error_line(e: BroadbenchError) -> str:
     return f"{e.one_line()} (option {flag})" if flag else e.one_line()
 
 
-def parse_params(items: list[str] | None) -> dict[str, float]:
-    params = {}
+def finite(value: float | None) -> float | None:
+    """Option callback: NaN and ±Inf are not a setting (they would pass every comparison-based check)."""
+    if value is not None and not math.isfinite(value):
+        raise typer.BadParameter(f"{value} is not a finite number")
+    return value
+
+
+def positive(value: float | None) -> float | None:
+    """Option callback: a finite number above zero (a threshold, a range, a duration)."""
+    value = finite(value)
+    if value is not None and value <= 0:
+        raise typer.BadParameter(f"{value} is not above zero")
+    return value
+
+
+def non_negative(value: float | None) -> float | None:
+    value = finite(value)
+    if value is not None and value < 0:
+        raise typer.BadParameter(f"{value} is below zero")
+    return value
+
+
+def parse_params(items: list[str] | None, option: str = "--param") -> dict[str, float]:
+    params: dict[str, float] = {}
     for item in items or []:
-        name, sep, value = item.partition("=")
+        name, sep, value = (part.strip() for part in item.partition("="))
         try:
-            if not sep:
+            if not sep or not name:
                 raise ValueError
-            params[name.strip()] = float(value)
+            number = float(value)
         except ValueError:
-            raise SelectionError(f"--param '{item}' is not NAME=NUMBER", hint="e.g. --param beta=0.12") from None
+            raise SelectionError(f"{option} '{item}' is not NAME=NUMBER", hint=f"e.g. {option} beta=0.12") from None
+        if name in params:
+            raise SelectionError(
+                f"{option} gives '{name}' twice ({params[name]:g} and {number:g})", hint="give it once"
+            )
+        params[name] = number
     return params

@@ -12,7 +12,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from broadbench.cli.options import JsonOpt
+from broadbench.cli.options import JsonOpt, non_negative, positive
 from broadbench.cli.output import console, print_json, print_table
 from broadbench.frames import quat_to_rotvec
 
@@ -121,10 +121,12 @@ def annotate_cmd(
         ),
     ] = None,
     threshold: Annotated[
-        float, typer.Option("--threshold", help="rate threshold in °/s (1 Hz low-passed gyroscope norm)")
+        float,
+        typer.Option("--threshold", callback=positive, help="rate threshold in °/s (1 Hz low-passed gyroscope norm)"),
     ] = 3.0,
     min_rest: Annotated[
-        float, typer.Option("--min-rest", help="shorter rest between motions counts as motion, s")
+        float,
+        typer.Option("--min-rest", callback=non_negative, help="shorter rest between motions counts as motion, s"),
     ] = 2.0,
     out: OutOpt = None,
     json: JsonOpt = False,
@@ -193,5 +195,6 @@ def build_cmd(
     for label, a in result.alignments.items():
         console.print(
             f"alignment {label}: body {_angle_deg(a.q_sensor_body):.2f}° from sensor, "
-            f"e_gyr {a.e_gyr_dps:.2f} °/s, e_acc {a.e_acc:.3f} m/s²"
+            f"e_gyr {a.e_gyr_dps:.2f} °/s, e_acc {a.e_acc:.3f} m/s²",
+            markup=False,
         )

@@ -13,6 +13,7 @@ from broadbench.cli.options import CflagsOpt, DataOpt, JsonOpt, TrialsOpt, Varia
 from broadbench.cli.output import console, err_console, print_json, print_table
 from broadbench.cli.progress import progress_bar
 from broadbench.data import Dataset
+from broadbench.execution.engine import MAX_JOBS, check_jobs, check_scheduler, check_timeout
 from broadbench.metrics import METRICS, Metric
 from broadbench.search import SearchSummary, format_setting, search
 from broadbench.search.leaderboard import INCLUDE_SLOW_COMMAND, Leaderboard, leaderboard
@@ -29,12 +30,41 @@ GridOpt = Annotated[
         "(repeatable; default: the algorithm's grid)",
     ),
 ]
+MAX_BOOTSTRAP = 10_000
+"""The bootstrap holds resamples × candidate settings means (10⁴ × the 4100 Mahony settings: 330 MB)."""
 JobsOpt = Annotated[
-    int, typer.Option("--jobs", "-j", help="processes for Python algorithms (Rust kernels use all cores)")
+    int,
+    typer.Option(
+        "--jobs",
+        "-j",
+        help=f"processes for Python algorithms, 1–{MAX_JOBS} (4 per core; Rust kernels use all cores)",
+    ),
 ]
 SchedulerOpt = Annotated[str | None, typer.Option("--scheduler", help="run on a Dask cluster, tcp://HOST:PORT")]
-SeedOpt = Annotated[int, typer.Option("--seed", help="seed of the bootstrap and the optimiser")]
-BootstrapOpt = Annotated[int, typer.Option("--bootstrap", help="bootstrap resamples for the TAGP 95% CI")]
+TimeoutOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--timeout",
+        help="seconds a Python algorithm may take per setting×trial cell; an overrun cell is stopped and stored "
+        "as failed",
+    ),
+]
+SeedOpt = Annotated[int, typer.Option("--seed", min=0, help="seed of the bootstrap and the optimiser (≥ 0)")]
+RankBootstrapOpt = Annotated[
+    int,
+    typer.Option(
+        "--bootstrap",
+        min=0,
+        max=MAX_BOOTSTRAP,
+        help=f"bootstrap resamples of the rank distribution, 0–{MAX_BOOTSTRAP} (0 turns it off)",
+    ),
+]
+BootstrapOpt = Annotated[
+    int,
+    typer.Option(
+        "--bootstrap", min=1, max=MAX_BOOTSTRAP, help=f"bootstrap resamples for the TAGP 95% CI, 1–{MAX_BOOTSTRAP}"
+    ),
+]
 
 
 def register(app: typer.Typer) -> None:
@@ -42,8 +72,14 @@ def register(app: typer.Typer) -> None:
     app.command("leaderboard")(leaderboard_)
 
 
-def selection(data, trials, store: Path, jobs: int, scheduler: str | None, json: bool) -> tuple[list, dict]:
+def selection(
+    data, trials, store: Path, jobs: int, scheduler: str | None, json: bool, timeout: float | None = None
+) -> tuple[list, dict]:
     """The selected trials and the engine options every benchmark verb shares."""
+    check_jobs(jobs)
+    check_timeout(timeout)
+    if scheduler is not None:
+        scheduler = check_scheduler(scheduler)
     ds = Dataset.open(data)
     selected = ds.trials(trials)
     return selected, {
@@ -53,6 +89,7 @@ def selection(data, trials, store: Path, jobs: int, scheduler: str | None, json:
         "progress": progress_bar if not json and err_console.is_terminal else None,
         "groups": ds.groups,
         "n_trials_total": ds.n_total,
+        "timeout_s": timeout,
     }
 
 
@@ -77,6 +114,7 @@ def search_(
     store: StoreOpt = Path(DEFAULT_STORE),
     jobs: JobsOpt = 1,
     scheduler: SchedulerOpt = None,
+    timeout: TimeoutOpt = None,
     data: DataOpt = None,
     trials: TrialsOpt = None,
     json: JsonOpt = False,
@@ -84,7 +122,7 @@ def search_(
 ) -> None:
     """TAGP and ITOP by parameter search, with groups, cross-validated TAGP and a bootstrap CI."""
     set_cflags(cflags)
-    selected, options = selection(data, trials, store, jobs, scheduler, json)
+    selected, options = selection(data, trials, store, jobs, scheduler, json, timeout)
     summary = search(
         selected,
         algorithm,
@@ -132,6 +170,7 @@ def leaderboard_(
     store: StoreOpt = Path(DEFAULT_STORE),
     jobs: JobsOpt = 1,
     scheduler: SchedulerOpt = None,
+    timeout: TimeoutOpt = None,
     data: DataOpt = None,
     trials: TrialsOpt = None,
     json: JsonOpt = False,
@@ -139,7 +178,7 @@ def leaderboard_(
 ) -> None:
     """Every algorithm over its default grid: TAGP, ITOP, CV TAGP and CI, and TAGP per group."""
     set_cflags(cflags)
-    selected, options = selection(data, trials, store, jobs, scheduler, json)
+    selected, options = selection(data, trials, store, jobs, scheduler, json, timeout)
     board = leaderboard(
         selected,
         algorithms,

@@ -49,13 +49,26 @@ class Trial:
         return self.n_samples / self.rate
 
     @property
+    def n_scored(self) -> int:
+        """Samples an error metric counts: in motion and with ground truth."""
+        return int(np.count_nonzero(self.movement & np.isfinite(self.opt_quat).all(axis=1)))
+
+    def unscored_reason(self) -> str | None:
+        """Why no error can be computed on this trial, or None when it can."""
+        if self.n_scored:
+            return None
+        if not self.movement.any():
+            return f"no scored sample: trial {self.name} has no motion sample (movement is all 0)"
+        return f"no scored sample: trial {self.name} has no ground truth (opt_quat is NaN) in any motion sample"
+
+    @property
     def motion_s(self) -> float:
         return float(np.count_nonzero(self.movement)) / self.rate
 
     @property
     def number(self) -> int | None:
         head = self.name.split("_", 1)[0]
-        return int(head) if head.isdigit() else None
+        return int(head) if head.isascii() and head.isdigit() else None
 
     def first_valid_reference(self) -> np.ndarray:
         valid = np.flatnonzero(np.isfinite(self.opt_quat).all(axis=1))
@@ -79,15 +92,27 @@ def _read(path: Path) -> tuple[dict[str, np.ndarray], float, str]:
     f = read_arrays(path, "trial", formats=("hdf5", "mat"), names=(*FIELDS, "sampling_rate", "info"), hint=_FETCH_HINT)
     f.require(FIELDS, hint=_FETCH_HINT)
     arrays = {name: f.arrays[name] for name in FIELDS}
-    rate = float(np.asarray(f.sampling_rate(hint=_FETCH_HINT)).reshape(-1)[0])
+    rate = checks.rate(f.sampling_rate(hint=_FETCH_HINT), str(path), "field 'sampling_rate'", hint=_FETCH_HINT)
     if f.format == "mat":
         # MAT v5 stores every vector as a matrix.
         arrays["movement"] = np.asarray(arrays["movement"]).reshape(-1)
-        info = str(np.asarray(f.arrays.get("info", np.array([""]))).reshape(-1)[0])
+        info = _text(f.arrays.get("info", ""))
     else:
-        raw = f.attrs.get("info", "")
-        info = raw.decode() if isinstance(raw, bytes) else str(raw)
+        info = _text(f.attrs.get("info", ""))
     return arrays, rate, info
+
+
+def _text(value) -> str:
+    """The ``info`` text: bytes decoded as UTF-8 (undecodable bytes shown, not fatal), arrays by first item."""
+    if isinstance(value, bytes):
+        return value.decode("utf-8", errors="replace")
+    if isinstance(value, str):
+        return value
+    a = np.asarray(value)
+    if not a.size:
+        return ""
+    first = a.reshape(-1)[0].item()
+    return first.decode("utf-8", errors="replace") if isinstance(first, bytes) else str(first)
 
 
 def validate_arrays(arrays: dict[str, np.ndarray], rate: float, where: str) -> dict[str, np.ndarray]:
@@ -105,7 +130,8 @@ def validate_arrays(arrays: dict[str, np.ndarray], rate: float, where: str) -> d
         else:
             a = checks.rows(a, _WIDTH[name], f"field '{name}'", where)
         out[name] = a
-    checks.same_length(out, where)
+    if checks.same_length(out, where) == 0:
+        raise DataError("the trial has no samples (every field has 0 rows)", where=where, hint=_FETCH_HINT)
     for name in IMU_FIELDS:
         checks.finite(out[name], f"field '{name}'", where, hint=checks.FINITE_IMU_HINT)
     checks.unit_norm(

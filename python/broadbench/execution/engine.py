@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import itertools
 import math
-import signal
+import os
+import re
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, ThreadPoolExecutor, wait
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import AbstractContextManager, contextmanager
 from dataclasses import dataclass
 
@@ -16,6 +17,7 @@ from broadbench.algorithms import Algorithm, get
 from broadbench.algorithms.plugins import SpeedNote
 from broadbench.data.dataset import Group
 from broadbench.errors import SelectionError
+from broadbench.execution.pool import ThreadPool, WorkerPool
 from broadbench.execution.worker import Chunk, ChunkResult, TrialRef, prime, run_chunk
 from broadbench.results import MISSING, OK, GridResult, expand_grid
 from broadbench.store import AlgorithmInfo, ResultsStore
@@ -28,6 +30,12 @@ KERNEL_LANES = 64
 """Settings per chunk are a multiple of this: the f32 Rust kernels step four 16-lane AVX-512 registers
 (64 settings) at once, and a smaller chunk leaves registers idle."""
 DASK_CONNECT_TIMEOUT_S = 10.0
+MAX_JOBS = 4 * (os.cpu_count() or 1)
+"""More worker processes than this only contend for the cores (and each holds a copy of what it loads)."""
+MAX_CELLS = 5_000_000
+"""Settings × trials one run may hold: its result arrays take ~60 bytes a cell (300 MB here), and at the
+Rust kernels' ~1 s per 10⁴ cells on the paper's trials it is hours of work (the paper's Mahony grid on 39
+trials is 160 000 cells). Counted before the grid is expanded."""
 
 Progress = Callable[[int, str], AbstractContextManager[Callable[[int], None]]]
 """How a run reports progress: ``progress(total, label)`` opens a display of ``total`` cells for the
@@ -108,11 +116,6 @@ def _store(store: ResultsStore, result: ChunkResult, version: str) -> None:
     )
 
 
-def _ignore_sigint() -> None:
-    # The parent handles Ctrl-C (stores what is done, then stops); workers just die with it.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 @contextmanager
 def _silent(total: int, label: str) -> Iterator[Callable[[int], None]]:
     yield lambda n: None
@@ -130,7 +133,8 @@ def run_grid(
     progress: Progress | None = None,
     groups: Sequence[Group] = (),
     n_trials_total: int | None = None,
-    pool: Executor | None = None,
+    pool: WorkerPool | None = None,
+    timeout_s: float | None = None,
 ) -> RunResult:
     """Every setting of ``grid`` on every trial, computing only what ``store`` lacks.
 
@@ -139,13 +143,18 @@ def run_grid(
     runs on that Dask cluster and workers load the trials by path. Each finished chunk is written to
     the store in one transaction, so an interrupted run resumes where it stopped. ``pool`` (from
     :func:`worker_pool`) reuses one pool across calls, as an optimiser's many small steps want.
-    ``progress`` (see :data:`Progress`) is told of every chunk that lands.
+    ``timeout_s`` bounds each cell of a Python algorithm: one that overruns is stopped and stored as failed
+    (so are the cells of a worker process that dies). ``progress`` (see :data:`Progress`) is told of every
+    chunk that lands.
     """
     algo = algorithm if isinstance(algorithm, Algorithm) else get(algorithm)
     variant, _ = algo.resolve(variant, {})
+    check_jobs(jobs)
+    if scheduler:
+        scheduler = check_scheduler(scheduler)
+    check_cells(grid, len(trials))
+    check_timeout(timeout_s)
     settings = [algo.resolve(variant, s)[1] for s in expand_grid(grid)]
-    if jobs < 1:
-        raise SelectionError(f"jobs={jobs} is not a positive number of processes", hint="e.g. 4", argument="jobs")
     # Without a file, an in-memory store keeps the one code path (and dedups repeated settings).
     store = store if store is not None else ResultsStore(":memory:")
     store.record_dataset(trials, groups, n_trials_total or _total(trials))
@@ -173,17 +182,39 @@ def run_grid(
             _run_dask(scheduler, todo, land)
         elif fused:
             _overlapped(chunks, trials, land)
-        elif jobs == 1 or len(chunks) <= 1:
+        elif pool is not None:
+            pool.run(todo, land)
+        elif (jobs == 1 or len(chunks) <= 1) and timeout_s is None and algo.runs_in != "plugin":
             for chunk, _, tcols in chunks:
                 land(run_chunk(chunk, [trials[j] for j in tcols]))
-        elif pool is not None:
-            _drain(pool, todo, land)
         else:
-            with worker_pool(jobs, trials, threads=algo.releases_gil) as fresh:
-                _drain(fresh, todo, land)
+            # A plugin runs in worker processes even with one job: one that crashes fails its cells alone.
+            with worker_pool(jobs, trials, timeout_s, threads=algo.releases_gil) as fresh:
+                fresh.run(todo, land)
 
     found.n_trials_total = n_trials_total or _total(trials)
     return RunResult(found, n_missing, len(settings) * len(trials) - n_missing)
+
+
+def check_jobs(jobs: int) -> int:
+    if not 1 <= jobs <= MAX_JOBS:
+        raise SelectionError(
+            f"jobs={jobs} is not a positive number of processes up to {MAX_JOBS} (4 per CPU core)",
+            hint="e.g. 2",
+            argument="jobs",
+        )
+    return jobs
+
+
+def check_cells(grid, n_trials: int) -> None:
+    """Refuses a grid of more than :data:`MAX_CELLS` settings × trials, from its size alone."""
+    n_settings = len(grid) if isinstance(grid, list) else math.prod(len(v) for v in grid.values())
+    if n_settings * n_trials > MAX_CELLS:
+        raise SelectionError(
+            f"the grid has {n_settings} settings × {n_trials} trials = {n_settings * n_trials:.3g} cells, "
+            f"more than the limit of {MAX_CELLS:.0e}",
+            hint="use a coarser grid step, fewer trials, or a continuous search with a budget (--optimize --budget N)",
+        )
 
 
 def _total(trials: list) -> int:
@@ -193,17 +224,27 @@ def _total(trials: list) -> int:
 
 
 @contextmanager
-def worker_pool(jobs: int, trials: list, threads: bool = False) -> Iterator[Executor]:
-    """A process pool whose forked workers inherit the already loaded ``trials``; with ``threads``
-    (algorithms that release the GIL, ``Algorithm.releases_gil``) a thread pool in this process,
-    which needs no pickling and no worker start-up."""
+def worker_pool(
+    jobs: int, trials: list, timeout_s: float | None = None, threads: bool = False
+) -> Iterator[WorkerPool | ThreadPool]:
+    """Worker processes, forked so that they inherit the already loaded ``trials``; with ``threads``
+    (algorithms that release the GIL, ``Algorithm.releases_gil``) and no timeout, a thread pool in this
+    process, which needs no pickling and no worker start-up (and isolates nothing)."""
     prime(trials)
-    if threads:
-        with ThreadPoolExecutor(max_workers=jobs) as pool:
-            yield pool
+    if threads and timeout_s is None:
+        with ThreadPool(check_jobs(jobs)) as threaded:
+            yield threaded
         return
-    with ProcessPoolExecutor(max_workers=jobs, initializer=_ignore_sigint) as pool:
+    with WorkerPool(check_jobs(jobs), check_timeout(timeout_s)) as pool:
         yield pool
+
+
+def check_timeout(timeout_s: float | None) -> float | None:
+    if timeout_s is not None and not (math.isfinite(timeout_s) and timeout_s > 0):
+        raise SelectionError(
+            f"timeout_s={timeout_s} is not a positive number of seconds", hint="e.g. 60", argument="timeout_s"
+        )
+    return timeout_s
 
 
 def _overlapped(chunks: list[tuple[Chunk, list[int], list[int]]], trials: list, land) -> None:
@@ -220,17 +261,20 @@ def _overlapped(chunks: list[tuple[Chunk, list[int], list[int]]], trials: list, 
             land(pending.result())
 
 
-def _drain(pool: Executor, chunks: list[Chunk], land) -> None:
-    pending = {pool.submit(run_chunk, c) for c in chunks}
-    try:
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for f in done:
-                land(f.result())
-    except BaseException:
-        for f in pending:
-            f.cancel()
-        raise
+_ADDRESS = re.compile(r"(?:(tcp|tls|ws|wss|ucx)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(\d{1,5})")
+
+
+def check_scheduler(address: str) -> str:
+    """A Dask scheduler address ``[tcp://]HOST:PORT``, checked before anything runs (not after a
+    connection timeout)."""
+    m = _ADDRESS.fullmatch(address.strip())
+    if not m or not 0 < int(m[3]) < 65536:
+        raise SelectionError(
+            f"scheduler '{address}' is not a scheduler address",
+            hint="give tcp://HOST:PORT (port 1–65535), e.g. tcp://127.0.0.1:8786",
+            argument="scheduler",
+        )
+    return address.strip()
 
 
 def _run_dask(scheduler: str, chunks: list[Chunk], land) -> None:

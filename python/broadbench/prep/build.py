@@ -32,13 +32,15 @@ from pathlib import Path
 import numpy as np
 
 from broadbench import checks
+from broadbench.atomic import atomic_write
 from broadbench.data import load_trial
+from broadbench.data.dataset import check_trial_name, check_unique_names
 from broadbench.errors import DataError
 from broadbench.frames import quat_rotate
 from broadbench.prep.align import AlignResult, align
 from broadbench.prep.annotate import Annotation, annotate_motion
 from broadbench.prep.sync import SyncResult, sync
-from broadbench.prep.write import FORMATS, TrialRecord, atomic_write, write_dataset, write_trial
+from broadbench.prep.write import FORMATS, TrialRecord, write_dataset, write_trial
 from broadbench.readers import read_arrays
 
 _RAW_HINT = "see `broadbench prep build --help` for the raw file fields"
@@ -79,12 +81,13 @@ class SyncedRecording:
 def _read_fields(path: Path, names: tuple[str, ...]) -> tuple[dict[str, np.ndarray], float]:
     f = read_arrays(path, "recording", names=(*names, "sampling_rate"), hint=_RAW_HINT)
     f.require(names, hint=_RAW_HINT)
-    rate = checks.rate(f.sampling_rate(hint=_RAW_HINT), str(path))
+    rate = checks.rate(f.sampling_rate(hint=_RAW_HINT), str(path), "field 'sampling_rate'", hint=_RAW_HINT)
     out = {
         n: checks.rows(f.arrays[n], 4 if n == "opt_quat" else 3, f"field '{n}'", str(path), kind=None, hint=_RAW_HINT)
         for n in names
     }
-    checks.same_length(out, str(path))
+    if checks.same_length(out, str(path)) == 0:
+        raise DataError("the recording has no samples", where=str(path), hint=_RAW_HINT)
     return out, rate
 
 
@@ -220,10 +223,22 @@ def build(config: str | Path | dict, out_dir: str | Path, formats: tuple[str, ..
     trials_cfg = key(cfg, "trials", "the configuration")
     if not isinstance(trials_cfg, list) or not trials_cfg:
         raise DataError("'trials' must be a non-empty list", where=where)
+    # Every name is checked before the first (slow) synchronization: a bad one fails at once.
+    for i, t in enumerate(trials_cfg):
+        ctx = f"trial {i + 1}"
+        check_trial_name(key(t, "name", ctx), f"{where}: {ctx}")
+        for entry, kind in (("description", str), ("groups", list)):
+            if entry in t and not isinstance(t[entry], kind):
+                raise DataError(
+                    f"'{entry}' of {ctx} is {type(t[entry]).__name__}, expected a {kind.__name__}", where=where
+                )
+        if not all(isinstance(g, str) for g in t.get("groups", [])):
+            raise DataError(f"'groups' of {ctx} must be a list of group names", where=where)
+    check_unique_names([t["name"] for t in trials_cfg], where)
     records, built = [], []
     for i, t in enumerate(trials_cfg):
         ctx = f"trial {i + 1}"
-        name = str(key(t, "name", ctx))
+        name = t["name"]
         spec = t.get("alignment", cfg.get("alignment"))
         if spec is None:
             raise DataError(

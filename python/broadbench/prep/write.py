@@ -10,14 +10,13 @@ crash never leaves a half-written trial.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from broadbench.data.dataset import FORMAT_DIRS
+from broadbench.atomic import atomic_write
+from broadbench.data.dataset import FORMAT_DIRS, check_trial_name, check_unique_names
 from broadbench.data.trial import Trial, validate_arrays
 from broadbench.errors import DataError
 
@@ -44,19 +43,6 @@ class TrialRecord(Trial):
             "opt_pos": self.opt_pos,
             "movement": self.movement,
         }
-
-
-def atomic_write(path: Path, write) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
 
 
 def write_trial(record: TrialRecord, path: str | Path) -> Path:
@@ -122,6 +108,9 @@ def write_dataset(
 ) -> dict[str, list[Path]]:
     """Writes trials and their index in BROAD's folder layout; returns the files per format."""
     root = Path(root)
+    for r in records:
+        check_trial_name(r.name, "trial names")
+    check_unique_names([r.name for r in records], "trial names")
     unknown = [f for f in formats if f not in FORMATS]
     if unknown:
         raise DataError(f"unknown format '{unknown[0]}'", where="formats", hint="use hdf5 and/or mat")

@@ -8,6 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from broadbench.atomic import atomic_write
 from broadbench.errors import DataError, SelectionError
 from broadbench.metrics import Rmse, error_angles, trial_rmse
 from broadbench.reports.build import FORMATS, safe_name
@@ -68,7 +69,8 @@ def plot_trial(
     )
     try:
         with figure_style():
-            fig.savefig(path)
+            # The temporary name has no figure suffix: the format is given.
+            atomic_write(path, lambda tmp: fig.savefig(tmp, format=fmt))
     except OSError as e:
         raise DataError(
             f"cannot write the figure ({e.strerror})", where=str(path), hint="give another -o FILE"

@@ -84,6 +84,7 @@ def search(
     seed: int = 0,
     objective: Metric | str | None = None,
     n_bootstrap: int = N_BOOTSTRAP,
+    timeout_s: float | None = None,
 ) -> SearchSummary:
     """TAGP, ITOP, objectives, groups, CV and CI of one algorithm variant on ``trials``.
 
@@ -114,15 +115,17 @@ def search(
         "progress": progress,
         "groups": list(groups),
         "n_trials_total": n_trials_total,
+        "timeout_s": timeout_s,
     }
     store = store if store is not None else ResultsStore(":memory:")
     runner = _Runner(trials, algorithm, variant, store, options)
     # A 6D estimate starts from an arbitrary heading: its heading and total errors say nothing.
     info: dict = {"objective": objective.value, "heading_meaningful": not meta.heading_meaningless(variant)}
     with ExitStack() as stack:
-        if jobs > 1 and scheduler is None and algo.grid_kernel is None:
+        isolated = jobs > 1 or timeout_s is not None or algo.runs_in == "plugin"
+        if isolated and scheduler is None and algo.grid_kernel is None:
             # One pool for every step of the search, not one per optimiser step.
-            options["pool"] = stack.enter_context(worker_pool(jobs, trials, threads=algo.releases_gil))
+            options["pool"] = stack.enter_context(worker_pool(jobs, trials, timeout_s, threads=algo.releases_gil))
         if optimize:
             info.update(
                 mode="optimize", **_optimize(runner, algo, grid_items, budget or DEFAULT_BUDGET, seed, objective)
@@ -237,6 +240,8 @@ def _objective(runner: _Runner, box: _Box | _Fixed, metric: Metric, budget: int,
 def _powell(f, x0: np.ndarray, budget: int) -> None:
     from scipy.optimize import minimize
 
+    if budget < 1:  # the start design used it all (scipy raises on maxfev 0)
+        return
     try:
         minimize(
             f,
@@ -260,6 +265,11 @@ def _optimize(
             name, values = parse_grid_item(item)
             p = algo.param(name)
             bounds[name] = (p.check(min(values)), p.check(max(values)))
+            if bounds[name][0] == bounds[name][1]:
+                raise SelectionError(
+                    f"--grid '{item}' is a single value; --optimize searches between a smallest and a largest",
+                    hint=f"give a range such as {name}=LO:HI:STEP, or leave {name} out to search its whole bounds",
+                )
     else:
         bounds = {p.name: search_bounds(p) for p in algo.params}
     box = _box(algo, bounds)

@@ -8,6 +8,7 @@ import json
 import os
 import sqlite3
 import time
+import urllib.parse
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -15,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from broadbench import N_TRIALS_TOTAL
+from broadbench.atomic import atomic_write
 from broadbench.data.dataset import Group
 from broadbench.errors import DataError, SelectionError
 from broadbench.results import MISSING, OK, GridResult
@@ -136,8 +138,10 @@ def _num(v: float) -> float | None:
 class ResultsStore:
     """A results database file; opened on first use, one connection per process."""
 
-    def __init__(self, path: str | os.PathLike = DEFAULT_STORE):
+    def __init__(self, path: str | os.PathLike = DEFAULT_STORE, *, read_only: bool = False):
         self.path = Path(path)
+        self.read_only = read_only
+        """Opened without ever writing (the file may sit on a read-only medium); writes then fail."""
         self._db: sqlite3.Connection | None = None
         self._pid: int | None = None
 
@@ -147,15 +151,51 @@ class ResultsStore:
     # -- connection -----------------------------------------------------------------------------
     def _conn(self) -> sqlite3.Connection:
         if self._db is None or self._pid != os.getpid():  # a forked child must not share the parent's handle
-            if not self.path.parent.exists():
-                raise DataError(
-                    "folder of the results store does not exist",
-                    where=str(self.path),
-                    hint="create it or give another --store PATH",
-                )
-            try:
-                db = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT_S, isolation_level=None)
-                db.execute(f"PRAGMA busy_timeout = {int(BUSY_TIMEOUT_S * 1000)}")
+            self._db, self._pid = self._open(), os.getpid()
+        return self._db
+
+    def _open(self) -> sqlite3.Connection:
+        """Connects, checks the file is an intact store of this schema, and only then writes (WAL mode,
+        the schema of a new store): a damaged or foreign file is refused before anything touches it."""
+        where = str(self.path)
+        if self.read_only and not self.path.is_file():
+            raise DataError("results store not found", where=where, hint="give the --store PATH of a search")
+        if not self.read_only and not self.path.parent.exists():
+            raise DataError(
+                "folder of the results store does not exist", where=where, hint="create it or give another --store PATH"
+            )
+        try:
+            db = self._connect()
+            # Every page is read once (0.6 s per 100 MB on a loaded 2-core machine): damaged pages are found here,
+            # not later as a TAGP silently computed from the rows that could still be read.
+            problems = [r[0] for r in db.execute("PRAGMA quick_check(3)").fetchall()]
+            if problems != ["ok"]:
+                raise _Damaged("; ".join(problems))
+            tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        except sqlite3.OperationalError as e:  # locked, unreadable, or a read-only medium opened for writing
+            raise DataError(
+                f"cannot open the results store ({e})",
+                where=where,
+                hint="check its permissions; on a read-only medium only results list/show and report can read it",
+            ) from None
+        except (sqlite3.DatabaseError, _Damaged) as e:
+            text = " ".join(str(e).split())[:200]
+            damaged = isinstance(e, _Damaged) or "malformed" in text
+            raise DataError(
+                f"results store is damaged ({text})" if damaged else f"not a broadbench results store ({text})",
+                where=where,
+                hint="nothing was read from it or written to it; restore a backup or give another --store PATH",
+            ) from None
+        if tables and not {"results", "meta"} <= tables:
+            raise DataError(
+                f"an SQLite file that is not a broadbench results store (tables: {', '.join(sorted(tables)[:5])})",
+                where=where,
+                hint="left unchanged; give another --store PATH",
+            )
+        if not tables and self.read_only:
+            raise DataError("results store is empty", where=where, hint="run `broadbench search` with this --store")
+        try:
+            if not self.read_only:
                 db.execute("PRAGMA journal_mode = WAL")
                 # NORMAL in WAL mode: a committed transaction survives a killed process (not a power cut).
                 db.execute("PRAGMA synchronous = NORMAL")
@@ -170,21 +210,36 @@ class ResultsStore:
                         f"({','.join('?' * len(_MIGRATES_FROM))})",
                         (SCHEMA_VERSION, *_MIGRATES_FROM),
                     )
-                version = db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0]
-            except sqlite3.DatabaseError as e:
-                raise DataError(
-                    f"not a broadbench results store ({e})",
-                    where=str(self.path),
-                    hint="give another --store PATH or delete the file",
-                ) from None
-            if version != SCHEMA_VERSION:
-                raise DataError(
-                    f"results store has schema version {version}, this broadbench writes {SCHEMA_VERSION}",
-                    where=str(self.path),
-                    hint="use a new --store PATH",
-                )
-            self._db, self._pid = db, os.getpid()
-        return self._db
+            row = db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
+        except sqlite3.OperationalError as e:
+            raise DataError(
+                f"cannot write the results store ({e})",
+                where=where,
+                hint="give a writable --store PATH (results list/show and report only read it)",
+            ) from None
+        version = row[0] if row else None
+        # Read only, an older store is read as it is (its missing tables read as empty).
+        if version != SCHEMA_VERSION and not (self.read_only and version in _MIGRATES_FROM):
+            raise DataError(
+                f"results store has schema version {version}, this broadbench writes {SCHEMA_VERSION}",
+                where=where,
+                hint="use a new --store PATH",
+            )
+        return db
+
+    def _connect(self) -> sqlite3.Connection:
+        if not self.read_only:
+            db = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT_S, isolation_level=None)
+        else:
+            uri = "file:" + urllib.parse.quote(str(self.path.absolute()))
+            try:
+                db = sqlite3.connect(uri + "?mode=ro", uri=True, timeout=BUSY_TIMEOUT_S, isolation_level=None)
+                db.execute("SELECT 1 FROM sqlite_master LIMIT 1").fetchall()
+            except sqlite3.OperationalError:
+                # A WAL store in a folder this process cannot write has no -shm to share: read it as a snapshot.
+                db = sqlite3.connect(uri + "?immutable=1", uri=True, isolation_level=None)
+        db.execute(f"PRAGMA busy_timeout = {int(BUSY_TIMEOUT_S * 1000)}")
+        return db
 
     def close(self) -> None:
         if self._db is not None and self._pid == os.getpid():
@@ -474,10 +529,14 @@ class ResultsStore:
 
     def export_csv(self, path: str | os.PathLike, algorithm: str | None = None, variant: str | None = None) -> int:
         rows = self.rows(algorithm, variant)
-        with open(path, "w", newline="", encoding="utf-8") as f:
-            w = csv.DictWriter(f, fieldnames=COLUMNS)
-            w.writeheader()
-            w.writerows(rows)
+
+        def write(tmp: Path) -> None:
+            with open(tmp, "w", newline="", encoding="utf-8") as f:
+                w = csv.DictWriter(f, fieldnames=COLUMNS)
+                w.writeheader()
+                w.writerows(rows)
+
+        atomic_write(path, write)
         return len(rows)
 
     def export_parquet(self, path: str | os.PathLike, algorithm: str | None = None, variant: str | None = None) -> int:
@@ -489,7 +548,7 @@ class ResultsStore:
         rows = self.rows(algorithm, variant)
         types = {c: pa.float64() for c in COLUMNS if c.endswith(("_deg", "_s", "_at"))}
         schema = pa.schema([(c, types.get(c, pa.string())) for c in COLUMNS])
-        pq.write_table(pa.Table.from_pylist(rows, schema=schema), path)
+        atomic_write(path, lambda tmp: pq.write_table(pa.Table.from_pylist(rows, schema=schema), tmp))
         return len(rows)
 
     # -- helpers ----------------------------------------------------------------------------------
@@ -569,6 +628,10 @@ class _StoredTrial:
     name: str
     file_hash: str
     groups: tuple[str, ...]
+
+
+class _Damaged(Exception):
+    """quick_check found a problem."""
 
 
 class _transaction:
