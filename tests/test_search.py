@@ -509,7 +509,7 @@ def test_cli_shows_failed_cells_with_reasons(tmp_path, capsys):
             "10",
         ]
     )
-    out = capsys.readouterr().out
+    out = " ".join(capsys.readouterr().out.split())  # captions wrap to fit 100 columns
     assert rc == 0 and "Failed cells (1 in all" in out and "RuntimeError: filter exploded" in out
     assert "1 setting×trial cells FAILED" in out
 

@@ -8,7 +8,7 @@ import typer
 
 from broadbench.algorithms import catalog
 from broadbench.cli.options import JsonOpt
-from broadbench.cli.output import console, print_json, print_table
+from broadbench.cli.output import Wide, console, is_wide, print_json, print_table
 
 
 def register(app: typer.Typer) -> None:
@@ -17,6 +17,8 @@ def register(app: typer.Typer) -> None:
 
 def _param_text(p) -> str:
     unit = f" {p.unit}" if p.unit else ""
+    if not is_wide():
+        return f"{p.name}={p.default:g}{unit}"
     lo, hi = p.bounds
     return f"{p.name}={p.default:g}{unit} [{lo:g}, {hi:g}] {p.scale}"
 
@@ -46,7 +48,13 @@ def algorithms(
         )
     print_table(
         "Registered algorithms",
-        ["name", "variants", "runs in", "version", "parameters: default \\[bounds] scale"],
+        [
+            "name",
+            "variants",
+            "runs in",
+            Wide("version"),
+            "parameters: default \\[bounds] scale" if is_wide() else "parameters: default",
+        ],
         rows,
         caption="* 6D variant: heading is relative to an arbitrary start, heading/total errors are shown as —",
     )

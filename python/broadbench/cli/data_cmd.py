@@ -9,7 +9,7 @@ import typer
 
 from broadbench import trials_note
 from broadbench.cli.options import DataOpt, JsonOpt, TrialsOpt
-from broadbench.cli.output import console, err_console, print_json, print_table
+from broadbench.cli.output import Wide, console, err_console, print_json, print_table
 from broadbench.data import Dataset, resolve_data_dir
 
 app = typer.Typer(help="The BROAD dataset: list, inspect, download and check.", no_args_is_help=True)
@@ -48,7 +48,7 @@ def list_(data: DataOpt = None, trials: TrialsOpt = None, json: JsonOpt = False)
     n_present = sum(r["present"] for r in rows)
     print_table(
         f"BROAD trials in {ds.root}",
-        ["trial", "present", "formats", "duration [s]", "motion [s]", "groups"],
+        ["trial", "present", Wide("formats"), Wide("duration [s]"), "motion [s]", "groups"],
         [
             [
                 r["name"],

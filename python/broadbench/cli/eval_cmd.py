@@ -9,12 +9,12 @@ import typer
 
 from broadbench import trials_note
 from broadbench.cli.options import DataOpt, JsonOpt, ParamOpt, TrialsOpt, VariantOpt, parse_params
-from broadbench.cli.output import print_json, print_table
+from broadbench.cli.output import is_wide, print_json, print_table
 from broadbench.data import Dataset
 from broadbench.errors import SelectionError
 from broadbench.evaluation import EvalResult, evaluate_algorithm, evaluate_estimates, load_estimates
 from broadbench.frames import EarthFrame
-from broadbench.metrics import METRICS
+from broadbench.metrics import METRICS, Metric
 
 
 def register(app: typer.Typer) -> None:
@@ -70,13 +70,17 @@ def eval_(
 
 
 def print_results_table(results: list[EvalResult]) -> None:
-    columns = ["trial"] + [f"{r.label}\n{m.value}" for r in results for m in METRICS]
+    # Three columns per algorithm fit 100 columns for two algorithms; beyond that only the total, unless --wide.
+    metrics = METRICS if len(results) <= 2 or is_wide() else [m for m in METRICS if m is Metric.TOTAL]
+    columns = ["trial"] + [f"{r.label}\n{m.value}" for r in results for m in metrics]
     names = list(results[0].trials)
-    rows = [[n] + [r.trials[n][m] for r in results for m in METRICS] for n in names]
+    rows = [[n] + [r.trials[n][m] for r in results for m in metrics] for n in names]
     n = results[0].n_trials
-    footer = [[f"mean ({n} of {results[0].n_trials_total})"] + [r.mean[m] for r in results for m in METRICS]]
+    footer = [[f"mean ({n} of {results[0].n_trials_total})"] + [r.mean[m] for r in results for m in metrics]]
     print_table(
-        "RMSE [°] over motion phases (total / heading / inclination)",
+        "RMSE [°] over motion phases (total / heading / inclination)"
+        if len(metrics) == 3
+        else "total RMSE [°] over motion phases (heading and inclination with --wide)",
         columns,
         rows,
         footer_rows=footer,

@@ -22,7 +22,7 @@ from broadbench.cli import (
     results_cmd,
     search_cmd,
 )
-from broadbench.cli.output import err_console
+from broadbench.cli.output import err_console, set_wide
 from broadbench.errors import BroadbenchError
 
 app = typer.Typer(
@@ -53,8 +53,12 @@ def _root(
     version: bool = typer.Option(
         False, "--version", help="print the version and exit", is_eager=True, callback=_print_version
     ),
+    wide: bool = typer.Option(
+        False, "--wide", help="tables with every column, unabbreviated (default: fit 100 columns); any verb takes it"
+    ),
 ) -> None:
     _state["debug"] = debug
+    set_wide(wide)
 
 
 app.add_typer(data_cmd.app, name="data")
@@ -71,9 +75,13 @@ app.add_typer(prep_cmd.app, name="prep")
 
 def run(argv: list[str] | None = None) -> int:
     """Runs the CLI; returns the exit code (0 ok, 2 bad input or data, 1 interrupted)."""
-    _state["debug"] = "--debug" in (argv if argv is not None else sys.argv[1:])
+    args = list(argv if argv is not None else sys.argv[1:])
+    _state["debug"] = "--debug" in args
+    # `--wide` is the root's option, but reads naturally after the verb (`broadbench leaderboard --wide`).
+    if "--wide" in args[: args.index("--") if "--" in args else len(args)]:
+        args = ["--wide", *(a for a in args if a != "--wide")]
     try:
-        rc = app(args=argv, standalone_mode=False)
+        rc = app(args=args, standalone_mode=False)
         if rc == 130:  # typer swallows Ctrl-C and returns 130
             raise KeyboardInterrupt
     except BroadbenchError as e:

@@ -1,22 +1,67 @@
-"""Printing results: rich tables for people, ``--json`` for machines, the trial-count note."""
+"""Printing results: rich tables for people, ``--json`` for machines, the trial-count note.
+
+Tables fit a 100-column terminal by default: columns marked :class:`Wide` and long parameter names are left
+out or abbreviated, and ``broadbench --wide`` (or ``VERB --wide``) prints every column in full.
+"""
 
 from __future__ import annotations
 
 import json
 import math
+import os
+import re
 import sys
+import textwrap
 from collections.abc import Iterable, Sequence
 
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
-# Piped output (CI logs, files) gets a wide fixed width so tables with long trial names stay readable.
-console = Console(width=None if sys.stdout.isatty() else 200)
+COMPACT_WIDTH = 100
+# Wide piped output (CI logs, files) gets room for every column: a line is as long as its table needs.
+WIDE_WIDTH = 320
+
+# A terminal reports its own width and COLUMNS overrides it; a pipe without COLUMNS gets the compact width.
+_DEFAULT_WIDTH = None if sys.stdout.isatty() or "COLUMNS" in os.environ else COMPACT_WIDTH
+console = Console(width=_DEFAULT_WIDTH)
 err_console = Console(stderr=True, soft_wrap=True)
+_state = {"wide": False}
+
+
+class Wide(str):
+    """A column name printed only with ``--wide``."""
+
+
+def set_wide(wide: bool) -> None:
+    """``--wide``: every column, settings unabbreviated, and (piped) lines as long as the tables need."""
+    _state["wide"] = wide
+    if not console.is_terminal:
+        console.width = WIDE_WIDTH if wide else _DEFAULT_WIDTH  # type: ignore[assignment]
+
+
+def is_wide() -> bool:
+    return _state["wide"]
+
+
+def short_name(name: str) -> str:
+    """A parameter name for a compact table: ``sigma_gyr`` → ``σgyr``, ``acceleration_rejection`` → ``acc_rej``."""
+    if is_wide():
+        return name
+    name = re.sub(r"^sigma_", "σ", name)
+    return "_".join(part[:3] for part in name.split("_")) if len(name) > 10 else name
+
+
+def short_value(value: float) -> str:
+    return f"{value:g}" if is_wide() else f"{value:.3g}"
 
 
 def fmt(value: float, digits: int = 3) -> str:
     return "—" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.{digits}f}"
+
+
+def _cell(v) -> str:
+    return fmt(v) if isinstance(v, float) else str(v)
 
 
 def print_table(
@@ -27,16 +72,35 @@ def print_table(
     caption: str | None = None,
     footer_rows: Iterable[Sequence] = (),
 ) -> None:
+    """Prints a table; unless ``--wide``, :class:`Wide` columns are left out and the caption says so."""
+    keep = [i for i, c in enumerate(columns) if is_wide() or not isinstance(c, Wide)]
+    rows = [[_cell(r[i]) for i in keep] for r in rows]
+    footer_rows = [[_cell(r[i]) for i in keep] for r in footer_rows]
+    if len(keep) < len(columns):
+        hidden = "; --wide adds " + ", ".join(escape(c.replace("\n", " ")) for c in columns if isinstance(c, Wide))
+        caption = (caption or "") + hidden if caption else hidden[2:]
     table = Table(title=title, caption=caption, show_lines=False)
-    for i, c in enumerate(columns):
-        table.add_column(c, justify="left" if i == 0 else "right")
+    for k, i in enumerate(keep):
+        # Numbers never wrap, so a narrow terminal cannot split a value over two lines.
+        # Cells wrap only between words and a column never shrinks below its longest word (up to 24), so a
+        # narrow terminal cannot split a number or a name over two lines.
+        cells = [r[k] for r in rows + footer_rows]
+        widest = max(map(len, cells), default=1)
+        # rich keeps a header whole, so a compact table wraps it to its column's content (TAGP / total).
+        header = columns[i] if is_wide() else textwrap.fill(columns[i], max(widest, 1), break_long_words=False)
+        # One-word cells (numbers, names) never wrap, so a narrow terminal cannot split or cut them; rich
+        # narrows the columns of several words (settings, groups, notes) instead, down to their longest word.
+        single = all(len(c.split()) <= 1 for c in cells)
+        longest = max((len(w) for c in cells for w in c.split()), default=1)
+        table.add_column(
+            header, justify="left" if k == 0 else "right", no_wrap=single, min_width=None if single else longest
+        )
     for r in rows:
-        table.add_row(*[fmt(v) if isinstance(v, float) else str(v) for v in r])
-    footer_rows = list(footer_rows)
+        table.add_row(*r)
     if footer_rows:
         table.add_section()
         for r in footer_rows:
-            table.add_row(*[fmt(v) if isinstance(v, float) else str(v) for v in r], style="bold")
+            table.add_row(*r, style="bold")
     console.print(table)
 
 

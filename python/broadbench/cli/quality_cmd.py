@@ -9,7 +9,7 @@ import typer
 from broadbench import trials_note
 from broadbench.cli import data_cmd
 from broadbench.cli.options import DataOpt, JsonOpt
-from broadbench.cli.output import print_json, print_table
+from broadbench.cli.output import Wide, print_json, print_table
 from broadbench.data import Dataset
 from broadbench.quality import Limits, check_trials, dataset_stats
 
@@ -68,12 +68,12 @@ def check(
             "verdict",
             "clipped",
             "repeats gyr/acc",
-            "mag rate [Hz]",
+            Wide("mag rate [Hz]"),
             "OMC spikes",
             "gaps (in motion)",
-            "longest in motion [s]",
-            "gyr bias [°/s]",
-            "gyr noise [°/s]",
+            Wide("longest in motion [s]"),
+            Wide("gyr bias [°/s]"),
+            Wide("gyr noise [°/s]"),
             "findings",
         ],
         rows,

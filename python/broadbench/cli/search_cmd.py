@@ -9,7 +9,7 @@ import typer
 
 from broadbench import trials_note
 from broadbench.cli.options import DataOpt, JsonOpt, TrialsOpt, VariantOpt
-from broadbench.cli.output import console, err_console, print_json, print_table
+from broadbench.cli.output import Wide, console, err_console, is_wide, print_json, print_table, short_name, short_value
 from broadbench.data import Dataset
 from broadbench.metrics import METRICS, Metric
 from broadbench.search import SearchSummary, search
@@ -33,6 +33,7 @@ JobsOpt = Annotated[
 SchedulerOpt = Annotated[str | None, typer.Option("--scheduler", help="run on a Dask cluster, tcp://HOST:PORT")]
 SeedOpt = Annotated[int, typer.Option("--seed", help="seed of the bootstrap and the optimiser")]
 BootstrapOpt = Annotated[int, typer.Option("--bootstrap", help="bootstrap resamples for the TAGP 95% CI")]
+GROUP_COLUMNS = 4  # algorithms in the leaderboard's compact group table: ~18 columns each fit 100
 
 
 def register(app: typer.Typer) -> None:
@@ -157,7 +158,8 @@ def format_setting(p: dict | None) -> str:
     """``{"Kp": 0.72, "Ki": 0.0013}`` → ``Kp=0.72, Ki=0.0013``; no parameters → ``(none)``."""
     if p is None:
         return "—"
-    return ", ".join(f"{k}={v:g}" for k, v in p.items()) or "(none)"
+    # Compact tables (no --wide) abbreviate names and round to 3 significant digits: sigma_gyr=0.0072 → σgyr=0.0072.
+    return ", ".join(f"{short_name(k)}={short_value(v)}" for k, v in p.items()) or "(none)"
 
 
 def _nan(v):
@@ -190,7 +192,7 @@ def print_search(s: SearchSummary, per_trial: bool, json: bool) -> None:
 
 
 def print_summary(s: SearchSummary) -> None:
-    cols = ["", "total [°]", "heading [°]", "inclination [°]", "setting", "failed trials"]
+    cols = ["", "total [°]", "heading [°]", "inclination [°]", "setting", Wide("failed trials")]
     rows = [
         ["TAGP", *_three(s.tagp), format_setting(s.tagp["params"]), s.tagp["n_failed"]],
         ["ITOP", *_three(s.itop), "per trial", s.itop["n_failed"]],
@@ -235,8 +237,8 @@ def print_groups(s: SearchSummary) -> None:
         "TAGP head.",
         "TAGP incl.",
         "ITOP total",
-        "ITOP head.",
-        "ITOP incl.",
+        Wide("ITOP head."),
+        Wide("ITOP incl."),
         "failed",
     ]
     rows = []
@@ -262,7 +264,7 @@ def print_failures(s: SearchSummary, limit: int = 10) -> None:
 
 
 def print_trials(s: SearchSummary) -> None:
-    cols = ["trial", "total [°]", "heading [°]", "inclination [°]", "best total [°]", "best setting"]
+    cols = ["trial", "total [°]", "heading [°]", "inclination [°]", "best total [°]", Wide("best setting")]
     rows = [
         [n, *_three(t["tagp"]), _nan(t["best_total_rmse_deg"]), format_setting(t["best_params"])]
         for n, t in s.trials.items()
@@ -288,12 +290,12 @@ def print_leaderboard(board: Leaderboard) -> None:
         "TAGP total",
         "TAGP head.",
         "TAGP incl.",
-        "ITOP total",
+        Wide("ITOP total"),
         "LOTO CV",
-        "LOGO CV",
+        Wide("LOGO CV"),
         "TAGP 95% CI",
         "TAGP setting",
-        "settings",
+        Wide("settings"),
         "failed",
     ]
     rows = []
@@ -327,16 +329,19 @@ def print_leaderboard(board: Leaderboard) -> None:
         "cells that failed and are left out; (optimize): ITOP and CV over the settings the "
         "optimiser evaluated; * 6D: only inclination is meaningful",
     )
-    gcols = ["group", "trials"] + [_label(s) for s in ranked]
+    # One column per algorithm: a compact table keeps the best few (the others with --wide).
+    shown = ranked if is_wide() else ranked[:GROUP_COLUMNS]
+    gcols = ["group", "trials"] + [_label(s) for s in shown]
     grows = []
     for name, g in first.groups.items():
         if not g["n_trials"]:
-            grows.append([name, 0] + ["none selected"] * len(ranked))
+            grows.append([name, 0] + ["—"] * len(shown))
             continue
-        grows.append([name, g["n_trials"]] + [_group_cell(s.groups[name], s) for s in ranked])
+        grows.append([name, g["n_trials"]] + [_group_cell(s.groups[name], s) for s in shown])
+    left_out = f"; the {len(ranked) - len(shown)} others with --wide" if len(shown) < len(ranked) else ""
     print_table(
         "Groups: total RMSE [°] at the TAGP setting (per-trial optimum ITOP in parentheses)",
         gcols,
         grows,
-        caption=f"{trials_note(first.n_trials, first.n_trials_total)}",
+        caption=f"{trials_note(first.n_trials, first.n_trials_total)}; — no trial of the group selected{left_out}",
     )

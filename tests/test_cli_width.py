@@ -1,0 +1,107 @@
+"""Every table the CLI prints fits a 100-column terminal, and what matters survives the fit.
+
+Each verb runs through the real entry point on a real results store with rich's console at width 100 (what a
+pipe without COLUMNS gets). Beyond the line length, the checks read the numbers back from the verb's own
+``--json``: a table that kept its width by cutting an algorithm name or a TAGP value would fail them.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from broadbench.cli import output
+from broadbench.cli.main import run
+
+WIDTH = 100
+TRIALS = "2,24,25"
+# Rust filters only (fast); lig has seven long parameter names, the hardest setting to fit.
+BOARD = ["madgwick@xio", "mahony@xio", "lig", "strapdown", "triad"]
+
+
+@pytest.fixture(autouse=True)
+def width_100(monkeypatch):
+    monkeypatch.setattr(output, "_DEFAULT_WIDTH", WIDTH)
+    output.set_wide(False)
+    output.console.width = WIDTH
+    yield
+    output.set_wide(False)
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory, data_dir):
+    path = tmp_path_factory.mktemp("width") / "results.sqlite"
+    argv = ["leaderboard", *BOARD, "--trials", TRIALS, "--bootstrap", "20", "--store", str(path), "--json"]
+    assert run([*argv, "--data", str(data_dir)]) == 0
+    return path
+
+
+def _text(capsys, argv: list[str]) -> str:
+    capsys.readouterr()
+    assert run(argv) == 0, argv
+    return capsys.readouterr().out
+
+
+def _json(capsys, argv: list[str]):
+    return json.loads(_text(capsys, [*argv, "--json"]))
+
+
+def _assert_fits(text: str, argv: list[str]) -> None:
+    too_long = [line for line in text.splitlines() if len(line) > WIDTH]
+    assert not too_long, f"{argv}: {len(too_long)} lines over {WIDTH} columns, e.g. {too_long[0]!r}"
+    assert "…" not in text, f"{argv}: rich cut a cell to make it fit"
+
+
+def test_leaderboard_fits_and_keeps_names_and_tagp(capsys, store, data_dir):
+    argv = ["leaderboard", *BOARD, "--trials", TRIALS, "--bootstrap", "20", "--store", str(store)]
+    argv += ["--data", str(data_dir)]
+    text = _text(capsys, argv)
+    _assert_fits(text, argv)
+    entries = _json(capsys, argv)["entries"]
+    assert len(entries) == len(BOARD)
+    for e in entries:
+        label = (
+            e["algorithm"] if e["algorithm"] in ("lig", "strapdown", "triad") else f"{e['algorithm']}@{e['variant']}"
+        )
+        assert label in text
+        for key in ("total_rmse_deg", "heading_rmse_deg", "inclination_rmse_deg"):
+            assert f"{e['tagp'][key]:.3f}" in text, (label, key)
+    assert "σgyr=" in text  # lig's setting abbreviated ...
+    wide = _text(capsys, [*argv, "--wide"])
+    assert "sigma_gyr=" in wide and "ITOP total" in wide and "LOGO CV" in wide  # ... and whole with --wide
+    assert max(map(len, wide.splitlines())) > WIDTH  # --wide really is wider (lig's full setting)
+
+
+S, D = "{store}", "{data}"
+B = ["--bootstrap", "20"]
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["search", "madgwick", "--variant", "xio", "--per-trial", "--trials", TRIALS, "--store", S, "--data", D, *B],
+        ["search", "lig", "--grid", "c_a=0.5,0.755", "--trials", TRIALS, "--store", S, "--data", D, *B],
+        ["results", "list", "--store", S],
+        ["results", "show", "mahony", "--variant", "xio", "--per-trial", "--store", S, *B],
+        ["compare", "madgwick@xio", "mahony@xio", "--trials", TRIALS, "--store", S, "--data", D],
+        ["rank", "--pairs", "--store", S, *B],
+        ["data", "list", "--data", D],
+        ["data", "info", "24", "--data", D],
+        ["data", "check", TRIALS, "--data", D],
+        ["data", "stats", TRIALS, "--data", D],
+        ["algorithms"],
+        ["eval", "madgwick", "mahony", "lig", "--trials", TRIALS, "--data", D],
+    ],
+    ids=lambda argv: " ".join(argv[:2]),
+)
+def test_every_verb_fits(capsys, store, data_dir, argv):
+    argv = [a.format(store=store, data=data_dir) for a in argv]
+    text = _text(capsys, argv)
+    _assert_fits(text, argv)
+    if argv[0] == "algorithms":
+        for a in _json(capsys, argv)["algorithms"]:
+            assert a["name"] in text
+    if argv[:2] == ["data", "list"]:
+        for t in _json(capsys, argv):
+            assert t["name"] in text
