@@ -212,3 +212,43 @@ def test_the_checks_catch_a_broken_page(chromium, tmp_path):
     assert {i["alt"] for i in found["broken"]} == {"bad", "remote"}
     assert any("boom" in json.dumps(e) for e in found["errors"])
     assert found["requests"] == ["http://127.0.0.1:9/x.png"]
+
+
+def test_leaderboard_rows_link_to_per_trial_error_plots(chromium, report_dir):
+    """The best three algorithms' leaderboard rows link to a section with one decoded error plot per trial."""
+    html = report_dir / "report.html"
+    session, state = load_page(chromium, html)
+    sections = chromium.call(
+        "Runtime.evaluate",
+        session,
+        returnByValue=True,
+        expression="""
+        Array.from(document.querySelectorAll('#leaderboard + div a[href^="#errors-"]')).map(a => {
+          const target = document.getElementById(a.getAttribute('href').slice(1));
+          const imgs = target ? Array.from(target.querySelectorAll('figure img')) : [];
+          return {label: a.textContent, found: !!target,
+                  plots: imgs.length, decoded: imgs.filter(i => i.complete && i.naturalWidth > 0).length,
+                  captions: imgs.map(i => i.alt)};
+        })""",
+    )["result"]["value"]
+    assert len(sections) == 3, sections  # TRIAL_PAGES
+    n_trials = 3  # reports_support.STORE_TRIALS, all present
+    for s in sections:
+        assert s["found"] and s["plots"] == n_trials and s["decoded"] == n_trials, s
+        assert all(alt.startswith(s["label"]) for alt in s["captions"]), s
+    assert problems(chromium, session, state, html) == {"broken": [], "errors": [], "requests": []}
+
+    # Follow the first row's link as a reader would, and keep what the viewport shows.
+    first = chromium.call(
+        "Runtime.evaluate",
+        session,
+        returnByValue=True,
+        expression="""(() => { const a = document.querySelector('#leaderboard + div a[href^="#errors-"]');
+          a.click(); const r = document.getElementById(a.getAttribute('href').slice(1)).getBoundingClientRect();
+          return {top: r.top, hash: location.hash}; })()""",
+    )["result"]["value"]
+    assert first["hash"].startswith("#errors-") and abs(first["top"]) < 5  # scrolled to the section
+    shot = base64.b64decode(chromium.call("Page.captureScreenshot", session, format="png")["data"])
+    assert shot[:8] == b"\x89PNG\r\n\x1a\n" and len(shot) > 30_000
+    SCREENSHOT_DIR.mkdir(parents=True, exist_ok=True)
+    (SCREENSHOT_DIR / "broadbench-report-per-trial.png").write_bytes(shot)

@@ -94,7 +94,10 @@ def test_report_html_is_self_contained_with_provenance(report, dataset):
     text = report.html.read_text(encoding="utf-8")
     parser = _Collect()
     parser.feed(text)
-    assert len(parser.imgs) == len(report.figures)
+    # The paper's figures, and the per-trial error plots of the best three algorithms (every trial is present).
+    assert report.trial_errors == {r: sorted(t.name for t in dataset.trials(STORE_TRIALS)) for r in report.trial_errors}
+    assert len(report.trial_errors) == 3
+    assert len(parser.imgs) == len(report.figures) + 3 * len(dataset.trials(STORE_TRIALS))
     assert all(ref[2].startswith(("data:", "#")) for ref in parser.refs), parser.refs  # nothing to fetch
     assert "script" not in parser.tags and "link" not in parser.tags
     for src in parser.imgs:
@@ -251,6 +254,9 @@ def test_figure_9_shows_the_four_best_and_compares_the_best_two(tmp_path):
     assert f"Right: {ranked[0].label} minus {ranked[1].label}" in html
     assert f"left out: {ranked[4].label}" in html
     assert any("Figure 4" in s for s in report.skipped)  # synthetic trials have no files: said, not dropped
+    assert report.trial_errors == {}  # nor the per-trial error plots, and the page's section says so
+    (note,) = [s for s in report.skipped if s.startswith("Per-trial error plots")]
+    assert note in html.split('id="per-trial"')[1]
 
 
 def test_a_second_report_into_the_same_folder_leaves_no_stale_figure(store, tmp_path, data_dir):

@@ -21,14 +21,16 @@ from broadbench import __version__, trials_note
 from broadbench.errors import BroadbenchError, DataError, SelectionError
 from broadbench.reports import figures as F
 from broadbench.reports import ranking
-from broadbench.reports.html import FigureBlock, render_html
-from broadbench.reports.results import AlgorithmResult, _heading_meaningless, common_trial_count
+from broadbench.reports.html import FigureBlock, TrialErrors, render_html
+from broadbench.reports.results import AlgorithmResult, _heading_meaningless, common_trial_count, format_params
 from broadbench.reports.style import Palette, figure_style
 from broadbench.reports.tables import Table, group_table, leaderboard_table, trial_table
 from broadbench.search.summary import N_BOOTSTRAP
 
 FORMATS = ("pdf", "svg", "png")
 FIG9_MAX = 4
+TRIAL_PAGES = 3  # the best algorithms by TAGP whose per-trial error plots report.html shows
+TRIAL_PAGE_DPI = 72  # the plots' rasterized lines: screen resolution keeps ~30 trials × 3 plots light
 TABLE_FORMATS = {"md": Table.to_markdown, "csv": Table.to_csv, "tex": Table.to_latex}
 
 
@@ -44,6 +46,7 @@ class Report:
     figures: dict[str, list[Path]] = field(default_factory=dict)
     tables: dict[str, list[Path]] = field(default_factory=dict)
     skipped: list[str] = field(default_factory=list)
+    trial_errors: dict[str, list[str]] = field(default_factory=dict)  # label → trials with an error plot
 
     def to_json(self) -> dict:
         return {
@@ -55,6 +58,7 @@ class Report:
             "figures": {k: [str(p) for p in v] for k, v in self.figures.items()},
             "tables": {k: [str(p) for p in v] for k, v in self.tables.items()},
             "skipped": self.skipped,
+            "trial_errors": self.trial_errors,
         }
 
 
@@ -134,6 +138,56 @@ def _save(fig: Figure, out: Path, stem: str, formats: tuple[str, ...]) -> tuple[
         buf = io.BytesIO()
         fig.savefig(buf, format="svg")
     return paths, buf.getvalue()
+
+
+def trial_error_pages(
+    ranked: list[AlgorithmResult], data, palette: Palette, n: int = TRIAL_PAGES
+) -> tuple[list[TrialErrors], str]:
+    """Per-trial error plots (total, heading, inclination over time, motion shaded) of the ``n`` best of
+    ``ranked`` at their TAGP setting, and a note for the page. The store keeps no time series, so this runs
+    each algorithm once per trial, and needs the trial files: without them it returns only the note."""
+    from broadbench.algorithms import get
+    from broadbench.data import Dataset
+    from broadbench.metrics import error_angles
+
+    try:
+        ds = Dataset.open(data)
+        algos = {r.label: get(r.algorithm) for r in ranked[:n]}
+    except BroadbenchError as e:
+        return [], f"Per-trial error plots need the trial files and the algorithms: {e.one_line()}"
+    present = {e.name for e in ds.present}
+    chosen = [(r, set(r.grid.trial_names)) for r in ranked[:n] if r.grid is not None]
+    pages = {r.label: TrialErrors(r.algorithm, r.variant, r.label, format_params(r.tagp_params), []) for r, _ in chosen}
+    for name in sorted(set().union(*(names for _, names in chosen)) & present):
+        trial = ds.load(name)  # once for all algorithms
+        for r, names in chosen:
+            if name not in names:
+                continue
+            variant, values = algos[r.label].resolve(r.variant, r.tagp_params)
+            q = algos[r.label].estimate(trial, variant, **values)
+            fig = F.figure_trial_errors(
+                trial, error_angles(q, trial.opt_quat), r.label, values, palette[r.label], six_d=bool(r.six_d)
+            )
+            buf = io.BytesIO()
+            with figure_style():
+                fig.savefig(buf, format="svg", dpi=TRIAL_PAGE_DPI)
+            page = pages[r.label]
+            page.figures.append(
+                FigureBlock(
+                    f"{page.anchor}-{name}",
+                    f"{r.label} on {name}",
+                    "Error over time at the TAGP setting; shaded: motion phases, the only samples the RMSE counts.",
+                    buf.getvalue(),
+                    float(fig.get_size_inches()[0]),
+                )
+            )
+    shown = [p for p in pages.values() if p.figures]
+    if not shown:
+        return [], "Per-trial error plots: none of the reported trials is present in the dataset folder."
+    return shown, (
+        f"The {len(shown)} best algorithms by TAGP ({', '.join(p.label for p in shown)}), each at its TAGP "
+        "setting on every reported trial present here; their leaderboard rows link to their plots."
+    )
 
 
 def build_report_from_results(
@@ -299,6 +353,10 @@ def build_report_from_results(
             )
         else:
             report.skipped.append("Figure 4: none of the reported trials is present in the dataset folder.")
+    trial_errors, trial_errors_note = trial_error_pages(ranked, data, palette)
+    report.trial_errors = {e.label: [f.key.removeprefix(f"{e.anchor}-") for f in e.figures] for e in trial_errors}
+    if not trial_errors:
+        report.skipped.append(trial_errors_note)
     tables = [leaderboard_table(results, study.overall if study else None), group_table(results), trial_table(results)]
     if study is not None and study.overall is not None:
         tables.append(ranking.rank_table(study.overall, total, "Ranking statistics"))
@@ -336,7 +394,9 @@ def build_report_from_results(
             figures=blocks,
             tables=tables[1:],
             hashes=list(trial_hashes),
-            skipped=report.skipped,
+            skipped=[s for s in report.skipped if s != trial_errors_note],  # shown in its own section
+            trial_errors=trial_errors,
+            trial_errors_note=trial_errors_note,
         ),
         encoding="utf-8",
     )

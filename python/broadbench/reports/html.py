@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import base64
 import html
+import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from broadbench.reports.tables import Table
@@ -43,6 +45,21 @@ class FigureBlock:
     width_in: float = 7.2
 
 
+@dataclass(frozen=True)
+class TrialErrors:
+    """One algorithm's per-trial error plots (at its TAGP setting), linked from its leaderboard row."""
+
+    algorithm: str
+    variant: str
+    label: str
+    params: str
+    figures: list[FigureBlock]
+
+    @property
+    def anchor(self) -> str:
+        return "errors-" + re.sub(r"[^A-Za-z0-9_-]+", "-", self.label)
+
+
 def _short(title: str) -> str:
     """``Figure 8 — madgwick: mean RMSE …`` → ``Figure 8 — madgwick``; ``Figure 9 — errors …`` → ``Figure 9``."""
     return title.split(":")[0] if ":" in title else title.split(" — ")[0]
@@ -50,6 +67,16 @@ def _short(title: str) -> str:
 
 def svg_data_uri(svg: bytes) -> str:
     return "data:image/svg+xml;base64," + base64.b64encode(svg).decode("ascii")
+
+
+def _figure(f: FigureBlock) -> str:
+    esc = html.escape
+    # Single-column figures drawn at print size look tiny on screen: show all at ~1.5x, within the page.
+    return (
+        f'<figure id="{esc(f.key)}"><img src="{svg_data_uri(f.svg)}" alt="{esc(f.title)}" '
+        f'style="width: min(100%, {f.width_in * 150:.0f}px)">'
+        f"<figcaption><strong>{esc(f.title)}.</strong> {esc(f.caption)}</figcaption></figure>"
+    )
 
 
 def render_html(
@@ -62,6 +89,8 @@ def render_html(
     tables: list[Table],
     hashes: list[tuple[str, str]],
     skipped: list[str],
+    trial_errors: Sequence[TrialErrors] = (),
+    trial_errors_note: str = "",
 ) -> str:
     esc = html.escape
     parts = [
@@ -81,20 +110,28 @@ def render_html(
         f'<p class="caveat">{esc(caveat)}</p>',
         '<nav><a href="#leaderboard">Leaderboard</a> · '
         + " · ".join(f'<a href="#{esc(f.key)}">{esc(_short(f.title))}</a>' for f in figures)
-        + ' · <a href="#tables">Tables</a> · <a href="#provenance">Provenance</a></nav>',
+        + ' · <a href="#per-trial">Per-trial errors</a> · <a href="#tables">Tables</a>'
+        + ' · <a href="#provenance">Provenance</a></nav>',
         '<h2 id="leaderboard">Leaderboard</h2>',
-        f'<div class="scroll">{leaderboard.to_html()}</div>',
+        '<div class="scroll">'
+        + leaderboard.to_html({(e.algorithm, e.variant): f"#{e.anchor}" for e in trial_errors})
+        + "</div>",
         '<h2 id="figures">Figures</h2>',
     ]
-    for f in figures:
-        # Single-column figures drawn at print size look tiny on screen: show all at ~1.5x, within the page.
-        parts.append(
-            f'<figure id="{esc(f.key)}"><img src="{svg_data_uri(f.svg)}" alt="{esc(f.title)}" '
-            f'style="width: min(100%, {f.width_in * 150:.0f}px)">'
-            f"<figcaption><strong>{esc(f.title)}.</strong> {esc(f.caption)}</figcaption></figure>"
-        )
+    parts += [_figure(f) for f in figures]
     for s in skipped:
         parts.append(f'<p class="missing">{esc(s)}</p>')
+    parts.append('<h2 id="per-trial">Per-trial errors</h2>')
+    if trial_errors_note:
+        parts.append(f'<p class="{"note" if trial_errors else "missing"}">{esc(trial_errors_note)}</p>')
+    for e in trial_errors:
+        # One section per algorithm, folded: each holds a plot per trial (the leaderboard links here).
+        parts.append(
+            f'<details id="{esc(e.anchor)}" open><summary>{esc(e.label)} at its TAGP setting ({esc(e.params)})'
+            f"</summary>"
+        )
+        parts += [_figure(f) for f in e.figures]
+        parts.append("</details>")
     parts.append('<h2 id="tables">Tables</h2>')
     for k, t in enumerate(tables):
         # The first (per group) open; the long per-trial table folded.

@@ -10,6 +10,7 @@ import csv
 import html
 import io
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -90,16 +91,23 @@ class Table:
         lines.append(r"\end{table}")
         return "\n".join(lines) + "\n"
 
-    def to_html(self) -> str:
+    def to_html(self, links: Mapping[tuple, str] | None = None) -> str:
+        """``links`` maps a row's first two cells to a page anchor that its first cell links to."""
         text = [all(isinstance(r[i], str) for r in self.rows) for i in range(len(self.columns))]
         head = "".join(
             ('<th class="text">' if t else "<th>") + f"{html.escape(c)}</th>"
             for c, t in zip(self.columns, text, strict=True)
         )
-        body = "".join(
-            "<tr>" + "".join(_td(c, self.digits, t) for c, t in zip(row, text, strict=True)) + "</tr>"
-            for row in self.rows
-        )
+
+        def cells(row) -> str:
+            tds = [_td(c, self.digits, t) for c, t in zip(row, text, strict=True)]
+            href = (links or {}).get(tuple(row[:2]))
+            if href:
+                first = html.escape(_text(row[0], self.digits))
+                tds[0] = tds[0].replace(f">{first}</td>", f'><a href="{html.escape(href)}">{first}</a></td>', 1)
+            return "".join(tds)
+
+        body = "".join(f"<tr>{cells(row)}</tr>" for row in self.rows)
         caption = f"<caption>{html.escape(self.title)}</caption>"
         foot = f'<p class="note">{html.escape(self.note)}</p>' if self.note else ""
         return f"<table>{caption}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>{foot}"
