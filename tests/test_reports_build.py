@@ -7,6 +7,7 @@ from __future__ import annotations
 import base64
 import csv
 import json
+from html import escape as html_escape
 from html.parser import HTMLParser
 
 import numpy as np
@@ -256,7 +257,7 @@ def test_figure_9_shows_the_four_best_and_compares_the_best_two(tmp_path):
     assert any("Figure 4" in s for s in report.skipped)  # synthetic trials have no files: said, not dropped
     assert report.trial_errors == {}  # nor the per-trial error plots, and the page's section says so
     (note,) = [s for s in report.skipped if s.startswith("Per-trial error plots")]
-    assert note in html.split('id="per-trial"')[1]
+    assert html_escape(note) in html.split('id="per-trial"')[1]
 
 
 def test_a_second_report_into_the_same_folder_leaves_no_stale_figure(store, tmp_path, data_dir):
