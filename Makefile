@@ -11,7 +11,7 @@ ifeq ($(origin BROADBENCH_DATA), undefined)
 endif
 RUST_SOURCES := $(shell find crates -name '*.rs' -o -name Cargo.toml) Cargo.toml
 
-.PHONY: setup browser demo test lint fmt test-rust test-python bench clean
+.PHONY: setup browser demo test lint fmt docs test-rust test-python bench clean
 
 setup: $(VENV)/.built
 
@@ -35,7 +35,7 @@ demo: setup
 	$(BIN)/broadbench leaderboard --jobs $(JOBS)
 	$(BIN)/broadbench report -o report
 
-test: setup lint browser test-rust test-python
+test: setup lint docs browser test-rust test-python
 
 # Form and types, checked before the tests (so CI fails on them); `make fmt` applies both formatters.
 lint: setup
@@ -49,6 +49,11 @@ fmt: setup
 	$(BIN)/ruff check --select I --fix .
 	$(BIN)/ruff format .
 	cargo fmt --all
+
+# The documentation site (site/): the CLI reference is generated from the commands and pages include README
+# sections by heading (docs/hooks/generate.py); --strict fails on a broken reference or a vanished section.
+docs: setup
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict -q
 
 # Headless Chromium for tests/test_browser.py, from Debian (needs root, which CI has).
 browser:
