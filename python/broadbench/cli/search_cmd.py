@@ -8,12 +8,14 @@ from typing import Annotated
 import typer
 
 from broadbench import trials_note
-from broadbench.cli.options import DataOpt, JsonOpt, TrialsOpt, VariantOpt
+from broadbench.algorithms.cplugin import set_cflags
+from broadbench.cli.options import CflagsOpt, DataOpt, JsonOpt, TrialsOpt, VariantOpt
 from broadbench.cli.output import Wide, console, err_console, is_wide, print_json, print_table, short_name, short_value
+from broadbench.cli.progress import progress_bar
 from broadbench.data import Dataset
 from broadbench.metrics import METRICS, Metric
 from broadbench.search import SearchSummary, search
-from broadbench.search.leaderboard import Leaderboard, leaderboard
+from broadbench.search.leaderboard import INCLUDE_SLOW_COMMAND, Leaderboard, leaderboard
 from broadbench.search.summary import N_BOOTSTRAP
 from broadbench.store import DEFAULT_STORE, ResultsStore
 
@@ -49,7 +51,7 @@ def selection(data, trials, store: Path, jobs: int, scheduler: str | None, json:
         "store": ResultsStore(store),
         "jobs": jobs,
         "scheduler": scheduler,
-        "progress": not json and err_console.is_terminal,
+        "progress": progress_bar if not json and err_console.is_terminal else None,
         "groups": ds.groups,
         "n_trials_total": ds.n_total,
     }
@@ -79,8 +81,10 @@ def search_(
     data: DataOpt = None,
     trials: TrialsOpt = None,
     json: JsonOpt = False,
+    cflags: CflagsOpt = None,
 ) -> None:
     """TAGP and ITOP by parameter search, with groups, cross-validated TAGP and a bootstrap CI."""
+    set_cflags(cflags)
     selected, options = selection(data, trials, store, jobs, scheduler, json)
     summary = search(
         selected,
@@ -106,12 +110,16 @@ def leaderboard_(
         ),
     ] = None,
     all_variants: Annotated[bool, typer.Option("--all-variants", help="every variant of each algorithm")] = False,
-    search_slow: Annotated[
+    include_slow: Annotated[
         bool,
         typer.Option(
-            "--search-slow",
-            help="also search slow (pure-Python) algorithms; by default they are scored at their default parameters",
+            "--include-slow",
+            help="also run the slow (pure-Python) adapters, at their default parameters (minutes more)",
         ),
+    ] = False,
+    search_slow: Annotated[
+        bool,
+        typer.Option("--search-slow", help="also run the slow adapters and search their parameters (much longer)"),
     ] = False,
     budget: Annotated[
         int,
@@ -128,14 +136,17 @@ def leaderboard_(
     data: DataOpt = None,
     trials: TrialsOpt = None,
     json: JsonOpt = False,
+    cflags: CflagsOpt = None,
 ) -> None:
     """Every algorithm over its default grid: TAGP, ITOP, CV TAGP and CI, and TAGP per group."""
+    set_cflags(cflags)
     selected, options = selection(data, trials, store, jobs, scheduler, json)
     board = leaderboard(
         selected,
         algorithms,
         all_variants=all_variants,
         budget=budget,
+        include_slow=include_slow,
         search_slow=search_slow,
         seed=seed,
         n_bootstrap=bootstrap,
@@ -345,3 +356,7 @@ def print_leaderboard(board: Leaderboard) -> None:
         grows,
         caption=f"{trials_note(first.n_trials, first.n_trials_total)}; — no trial of the group selected{left_out}",
     )
+    if board.not_run:
+        console.print(
+            f"not run (slow pure-Python adapters): {', '.join(board.not_run)} — `{INCLUDE_SLOW_COMMAND}` adds them"
+        )
