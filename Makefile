@@ -11,7 +11,7 @@ ifeq ($(origin BROADBENCH_DATA), undefined)
 endif
 RUST_SOURCES := $(shell find crates -name '*.rs' -o -name Cargo.toml) Cargo.toml
 
-.PHONY: setup setup-dev browser demo test lint fmt test-rust test-python bench lock test-latest wheel test-wheel clean
+.PHONY: setup setup-dev browser demo test lint fmt docs test-rust test-python bench lock test-latest wheel test-wheel clean
 
 # Installs come from the locks in requirements/ (every version pinned, with hashes; `make lock` refreshes
 # them), so a new release upstream cannot change what a fresh machine gets. pyproject.toml keeps ranges.
@@ -81,7 +81,7 @@ demo: setup
 	$(BIN)/broadbench leaderboard --jobs $(JOBS)
 	$(BIN)/broadbench report -o report
 
-test: setup-dev lint browser test-rust test-python test-wheel
+test: setup-dev lint docs browser test-rust test-python test-wheel
 
 # Form and types, checked before the tests (so CI fails on them); `make fmt` applies both formatters.
 lint: setup-dev
@@ -95,6 +95,11 @@ fmt: setup-dev
 	$(BIN)/ruff check --select I --fix .
 	$(BIN)/ruff format .
 	cargo fmt --all
+
+# The documentation site (site/): the CLI reference is generated from the commands and pages include README
+# sections by heading (docs/hooks/generate.py); --strict fails on a broken reference or a vanished section.
+docs: setup-dev
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict -q
 
 # Headless Chromium for tests/test_browser.py, from Debian (needs root, which CI has).
 browser:

@@ -10,7 +10,7 @@ import typer
 from broadbench import trials_note
 from broadbench.algorithms.cplugin import set_cflags
 from broadbench.cli.options import CflagsOpt, DataOpt, JsonOpt, TrialsOpt, VariantOpt
-from broadbench.cli.output import console, err_console, print_json, print_table
+from broadbench.cli.output import Wide, console, err_console, is_wide, print_json, print_table, short_name, short_value
 from broadbench.cli.progress import progress_bar
 from broadbench.data import Dataset
 from broadbench.execution.engine import MAX_JOBS, check_jobs, check_scheduler, check_timeout
@@ -65,6 +65,7 @@ BootstrapOpt = Annotated[
         "--bootstrap", min=1, max=MAX_BOOTSTRAP, help=f"bootstrap resamples for the TAGP 95% CI, 1–{MAX_BOOTSTRAP}"
     ),
 ]
+GROUP_COLUMNS = 4  # algorithms in the leaderboard's compact group table: ~18 columns each fit 100
 
 
 def register(app: typer.Typer) -> None:
@@ -200,6 +201,11 @@ def _label(s: SearchSummary) -> str:
     return s.label + ("*" if s.six_d else "")
 
 
+def setting_text(p: dict | None) -> str:
+    """A setting as compact tables show it (unless --wide): sigma_gyr=0.00720 → σgyr=0.0072."""
+    return format_setting(p, name=short_name, value=short_value)
+
+
 def _nan(v):
     return float("nan") if v is None else float(v)
 
@@ -230,16 +236,16 @@ def print_search(s: SearchSummary, per_trial: bool, json: bool) -> None:
 
 
 def print_summary(s: SearchSummary) -> None:
-    cols = ["", "total [°]", "heading [°]", "inclination [°]", "setting", "failed trials"]
+    cols = ["", "total [°]", "heading [°]", "inclination [°]", "setting", Wide("failed trials")]
     rows = [
-        ["TAGP", *_three(s.tagp), format_setting(s.tagp["params"]), s.tagp["n_failed"]],
+        ["TAGP", *_three(s.tagp), setting_text(s.tagp["params"]), s.tagp["n_failed"]],
         ["ITOP", *_three(s.itop), "per trial", s.itop["n_failed"]],
     ]
     for m in METRICS:
         o = s.objectives[m.value]
         vals = [float("nan")] * 3
         vals[METRICS.index(m)] = _nan(o["value_deg"])
-        rows.append([f"best common for {m.value}", *vals, format_setting(o["params"]), o["n_failed"]])
+        rows.append([f"best common for {m.value}", *vals, setting_text(o["params"]), o["n_failed"]])
     cv = s.cv
     rows.append(
         [
@@ -274,8 +280,8 @@ def print_groups(s: SearchSummary) -> None:
         "TAGP head.",
         "TAGP incl.",
         "ITOP total",
-        "ITOP head.",
-        "ITOP incl.",
+        Wide("ITOP head."),
+        Wide("ITOP incl."),
         "failed",
     ]
     rows = []
@@ -285,7 +291,7 @@ def print_groups(s: SearchSummary) -> None:
             continue
         rows.append([name, g["n_trials"], *_three(g["tagp"]), *_three(g["itop"]), g["n_failed"]])
     print_table(
-        f"Groups at the TAGP setting ({format_setting(s.tagp['params'])}) and at per-trial optima (ITOP)",
+        f"Groups at the TAGP setting ({setting_text(s.tagp['params'])}) and at per-trial optima (ITOP)",
         cols,
         rows,
         caption=f"groups of trials.json; {trials_note(s.n_trials, s.n_trials_total)}",
@@ -296,17 +302,17 @@ def print_failures(s: SearchSummary, limit: int = 10) -> None:
     """The first failed cells with their reasons, so a broken plugin is visible without --json."""
     if not s.failures:
         return
-    rows = [[f["trial"], format_setting(f["params"]), f["reason"]] for f in s.failures[:limit]]
+    rows = [[f["trial"], setting_text(f["params"]), f["reason"]] for f in s.failures[:limit]]
     print_table(f"Failed cells ({len(s.failures)} in all; first {len(rows)})", ["trial", "setting", "reason"], rows)
 
 
 def print_trials(s: SearchSummary) -> None:
-    cols = ["trial", "total [°]", "heading [°]", "inclination [°]", "best total [°]", "best setting"]
+    cols = ["trial", "total [°]", "heading [°]", "inclination [°]", "best total [°]", Wide("best setting")]
     rows = [
-        [n, *_three(t["tagp"]), _nan(t["best_total_rmse_deg"]), format_setting(t["best_params"])]
+        [n, *_three(t["tagp"]), _nan(t["best_total_rmse_deg"]), setting_text(t["best_params"])]
         for n, t in s.trials.items()
     ]
-    print_table(f"Per trial at the TAGP setting ({format_setting(s.tagp['params'])})", cols, rows)
+    print_table(f"Per trial at the TAGP setting ({setting_text(s.tagp['params'])})", cols, rows)
 
 
 def _group_cell(g: dict, s: SearchSummary) -> str:
@@ -327,12 +333,12 @@ def print_leaderboard(board: Leaderboard) -> None:
         "TAGP total",
         "TAGP head.",
         "TAGP incl.",
-        "ITOP total",
+        Wide("ITOP total"),
         "LOTO CV",
-        "LOGO CV",
+        Wide("LOGO CV"),
         "TAGP 95% CI",
         "TAGP setting",
-        "settings",
+        Wide("settings"),
         "failed",
     ]
     rows = []
@@ -351,7 +357,7 @@ def print_leaderboard(board: Leaderboard) -> None:
                 f"{_nan(s.cv['loto_total_rmse_deg']):.3f}{tag}",
                 f"{_nan(s.cv['logo_total_rmse_deg']):.3f}{tag}",
                 f"[{_nan(lo):.2f}, {_nan(hi):.2f}]{tag}",
-                format_setting(s.tagp["params"]),
+                setting_text(s.tagp["params"]),
                 f"{s.n_settings} stored ({s.search['mode']} run {s.search['run']})",
                 len(s.failures),
             ]
@@ -366,18 +372,21 @@ def print_leaderboard(board: Leaderboard) -> None:
         "setting stored for the algorithm version on these trials (settings: how many, and this call's search); "
         "failed = setting×trial cells that failed and are left out; * 6D: only inclination is meaningful",
     )
-    gcols = ["group", "trials"] + [_label(s) for s in ranked]
+    # One column per algorithm: a compact table keeps the best few (the others with --wide).
+    shown = ranked if is_wide() else ranked[:GROUP_COLUMNS]
+    gcols = ["group", "trials"] + [_label(s) for s in shown]
     grows = []
     for name, g in first.groups.items():
         if not g["n_trials"]:
-            grows.append([name, 0] + ["none selected"] * len(ranked))
+            grows.append([name, 0] + ["—"] * len(shown))
             continue
-        grows.append([name, g["n_trials"]] + [_group_cell(s.groups[name], s) for s in ranked])
+        grows.append([name, g["n_trials"]] + [_group_cell(s.groups[name], s) for s in shown])
+    left_out = f"; the {len(ranked) - len(shown)} others with --wide" if len(shown) < len(ranked) else ""
     print_table(
         "Groups: total RMSE [°] at the TAGP setting (per-trial optimum ITOP in parentheses)",
         gcols,
         grows,
-        caption=f"{trials_note(first.n_trials, first.n_trials_total)}",
+        caption=f"{trials_note(first.n_trials, first.n_trials_total)}; — no trial of the group selected{left_out}",
     )
     if board.not_run:
         console.print(

@@ -22,6 +22,7 @@ trials left out of it.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -134,12 +135,18 @@ class SearchSummary:
 _REQUIRED = ("algorithm", "variant", "n_trials", "n_trials_total", "tagp", "itop", "groups", "trials")
 
 
-def format_setting(params: dict[str, float] | None) -> str:
+def format_setting(
+    params: dict[str, float] | None,
+    *,
+    name: Callable[[str], str] = str,
+    value: Callable[[float], str] = "{:g}".format,
+) -> str:
     """``{"Kp": 0.72, "Ki": 0.0013}`` → ``Kp=0.72, Ki=0.0013``; no parameters → ``(none)``; no setting
-    (every one failed) → ``—``. The one spelling of a setting in every table, caption and figure."""
+    (every one failed) → ``—``. The one spelling of a setting in every table, caption and figure;
+    ``name``/``value`` abbreviate for a narrow table."""
     if params is None:
         return "—"
-    return ", ".join(f"{k}={v:g}" for k, v in params.items()) or "(none)"
+    return ", ".join(f"{name(k)}={value(v)}" for k, v in params.items()) or "(none)"
 
 
 def _f(x) -> float | None:
