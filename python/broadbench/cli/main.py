@@ -18,6 +18,7 @@ from broadbench.cli import (
     quality_cmd,
     report_cmd,
     results_cmd,
+    robustness_cmd,
     search_cmd,
 )
 from broadbench.cli.output import err_console
@@ -62,6 +63,7 @@ search_cmd.register(app)
 results_cmd.register(app)
 compare_cmd.register(app)
 report_cmd.register(app)
+robustness_cmd.register(app)
 quality_cmd.register()
 app.add_typer(prep_cmd.app, name="prep")
 

@@ -2,6 +2,8 @@
 
 A chunk names its trials by file path and hash, so a remote worker loads them itself (and caches
 them); it imports the module that registers the algorithm, so plugins work on fresh workers too.
+A perturbed trial (:mod:`broadbench.perturb`) travels as its base file and its name, from which the
+worker rebuilds the same arrays.
 """
 
 from __future__ import annotations
@@ -9,10 +11,11 @@ from __future__ import annotations
 import importlib
 from dataclasses import dataclass
 
+from broadbench import perturb
 from broadbench.data.trial import Trial, load_trial
 from broadbench.evaluation import FAILED, evaluate_grid
 
-_TRIALS: dict[tuple[str, str], Trial] = {}
+_TRIALS: dict[tuple[str, str, str], Trial] = {}
 _MAX_CACHED = 64
 
 
@@ -70,7 +73,7 @@ def prime(trials: list[Trial]) -> None:
     reading and hashing the files again."""
     for t in trials:
         if t.path:
-            _TRIALS[(str(t.path), t.file_hash)] = t
+            _TRIALS[(str(t.path), t.file_hash, t.name)] = t
     while len(_TRIALS) > _MAX_CACHED:
         _TRIALS.pop(next(iter(_TRIALS)))
 
@@ -78,11 +81,13 @@ def prime(trials: list[Trial]) -> None:
 def _load(ref: TrialRef) -> Trial:
     if ref.trial is not None:
         return ref.trial
-    key = (ref.path, ref.file_hash)
+    key = (ref.path, ref.file_hash, ref.name)
     if key not in _TRIALS:
         if len(_TRIALS) >= _MAX_CACHED:
             _TRIALS.pop(next(iter(_TRIALS)))
-        _TRIALS[key] = load_trial(ref.path, name=ref.name, description=ref.description, groups=ref.groups)
+        base = perturb.base_name(ref.name)
+        trial = load_trial(ref.path, name=base, description=ref.description, groups=ref.groups)
+        _TRIALS[key] = perturb.from_name(trial, ref.name)
     return _TRIALS[key]
 
 

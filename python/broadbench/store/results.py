@@ -56,6 +56,11 @@ CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 """
 
 
+_CLEAN = "instr(trial, '~') = 0"
+"""Rows of clean trials: a perturbed trial's name carries ``~`` (:data:`broadbench.perturb.SEP`); its
+rows are robustness results (:mod:`broadbench.robustness`), never part of an algorithm's clean grid."""
+
+
 def canonical_params(values: dict[str, float]) -> str:
     """The store key of a setting: sorted names, floats in their shortest round-trip form."""
     return json.dumps({k: float(values[k]) for k in sorted(values)}, sort_keys=True, separators=(",", ":"))
@@ -275,14 +280,14 @@ class ResultsStore:
         db = self._conn()
         newest = db.execute(
             "SELECT trial, file_hash FROM results WHERE algorithm=? AND variant=? AND version=? "
-            "GROUP BY trial, file_hash ORDER BY MAX(created_at)",
+            f"AND {_CLEAN} GROUP BY trial, file_hash ORDER BY MAX(created_at)",
             (algorithm, variant, version),
         ).fetchall()
         hashes = dict(newest)  # later (newer) rows overwrite older hashes of the same trial
         known = {(n, h): json.loads(g) for n, h, g in db.execute("SELECT name, file_hash, groups FROM trials")}
         trials = [_StoredTrial(n, h, tuple(known.get((n, h), ()))) for n, h in sorted(hashes.items())]
         rows = db.execute(
-            "SELECT DISTINCT params FROM results WHERE algorithm=? AND variant=? AND version=?",
+            f"SELECT DISTINCT params FROM results WHERE algorithm=? AND variant=? AND version=? AND {_CLEAN}",
             (algorithm, variant, version),
         ).fetchall()
         settings = sorted((_ordered(algorithm, json.loads(p)) for (p,) in rows), key=lambda s: tuple(s.values()))
@@ -301,7 +306,8 @@ class ResultsStore:
             self._conn()
             .execute(
                 "SELECT algorithm, variant, version, COUNT(DISTINCT params), COUNT(DISTINCT trial), COUNT(*), "
-                "SUM(status != 'ok') FROM results GROUP BY algorithm, variant, version ORDER BY algorithm, variant, version"
+                f"SUM(status != 'ok') FROM results WHERE {_CLEAN} "
+                "GROUP BY algorithm, variant, version ORDER BY algorithm, variant, version"
             )
             .fetchall()
         )
@@ -315,6 +321,12 @@ class ResultsStore:
             if variant:
                 sql, args = sql + " AND variant = ?", args + [variant]
         rows = self._conn().execute(sql + " ORDER BY algorithm, variant, version, params, trial", args).fetchall()
+        return [dict(zip(COLUMNS, r)) for r in rows]
+
+    def perturbed_rows(self) -> list[dict]:
+        """The flat results table's rows of perturbed trials (robustness sweeps), which :meth:`load`
+        and :meth:`entries` leave out."""
+        rows = self._conn().execute(f"SELECT * FROM results WHERE NOT {_CLEAN}").fetchall()
         return [dict(zip(COLUMNS, r)) for r in rows]
 
     def export_csv(self, path: str | os.PathLike, algorithm: str | None = None, variant: str | None = None) -> int:
