@@ -21,8 +21,10 @@ from broadbench.errors import BroadbenchError, DataError, SelectionError
 from broadbench.reports import figures as F
 from broadbench.reports.html import FigureBlock, render_html
 from broadbench.reports.results import AlgorithmResult, _heading_meaningless, common_trial_count
+from broadbench.reports.robustness import robustness_section
 from broadbench.reports.style import Palette, figure_style
 from broadbench.reports.tables import Table, group_table, leaderboard_table, trial_table
+from broadbench.search.robustness import load_sweeps
 from broadbench.search.summary import N_BOOTSTRAP
 
 FORMATS = ("pdf", "svg", "png")
@@ -143,8 +145,10 @@ def build_report_from_results(
     command: str | None = None,
     source: str = "",
     formats: tuple[str, ...] = FORMATS,
+    robustness=None,
 ) -> Report:
-    """Writes figures (``figures/``), tables (``tables/``) and ``report.html`` for these results."""
+    """Writes figures (``figures/``), tables (``tables/``) and ``report.html`` for these results;
+    ``robustness`` (a :class:`~broadbench.search.robustness.RobustnessResult`) adds its section."""
     if not results:
         raise SelectionError("no results to report", hint="run `broadbench search ALGO` first")
     bad = [f for f in formats if f not in FORMATS]
@@ -275,6 +279,7 @@ def build_report_from_results(
             path = tab_dir / f"{t.stem}.{suffix}"
             path.write_text(render(t), encoding="utf-8")
             report.tables[t.stem].append(path)
+    sections = [robustness_section(robustness, report, palette, formats)] if robustness is not None else []
     provenance = [
         ("broadbench", __version__),
         ("created", datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")),
@@ -300,6 +305,7 @@ def build_report_from_results(
             tables=tables[1:],
             hashes=list(trial_hashes),
             skipped=report.skipped,
+            sections=sections,
         ),
         encoding="utf-8",
     )
@@ -330,6 +336,7 @@ def build_report(
             )
         store = ResultsStore(path)
     results = load_results(store, algorithms, seed=seed, n_bootstrap=n_bootstrap)
+    sweeps = load_sweeps(store, {(r.algorithm, r.variant): r.tagp_params for r in results})
     return build_report_from_results(
         results,
         out_dir,
@@ -338,4 +345,5 @@ def build_report(
         command=command,
         source=str(store.path),
         formats=formats,
+        robustness=sweeps,
     )

@@ -43,6 +43,27 @@ class FigureBlock:
     width_in: float = 7.2
 
 
+@dataclass(frozen=True)
+class Section:
+    """A section of its own after the figures (e.g. Robustness): a heading, a paragraph, tables, figures."""
+
+    key: str
+    title: str
+    text: str
+    tables: list[Table]
+    figures: list[FigureBlock]
+
+
+def _figure(f: FigureBlock) -> str:
+    # Single-column figures drawn at print size look tiny on screen: show all at ~1.5x, within the page.
+    esc = html.escape
+    return (
+        f'<figure id="{esc(f.key)}"><img src="{svg_data_uri(f.svg)}" alt="{esc(f.title)}" '
+        f'style="width: min(100%, {f.width_in * 150:.0f}px)">'
+        f"<figcaption><strong>{esc(f.title)}.</strong> {esc(f.caption)}</figcaption></figure>"
+    )
+
+
 def _short(title: str) -> str:
     """``Figure 8 — madgwick: mean RMSE …`` → ``Figure 8 — madgwick``; ``Figure 9 — errors …`` → ``Figure 9``."""
     return title.split(":")[0] if ":" in title else title.split(" — ")[0]
@@ -62,6 +83,7 @@ def render_html(
     tables: list[Table],
     hashes: list[tuple[str, str]],
     skipped: list[str],
+    sections: list[Section] = (),
 ) -> str:
     esc = html.escape
     parts = [
@@ -80,20 +102,20 @@ def render_html(
         f'<p class="caveat">{esc(caveat)}</p>',
         '<nav><a href="#leaderboard">Leaderboard</a> · '
         + " · ".join(f'<a href="#{esc(f.key)}">{esc(_short(f.title))}</a>' for f in figures)
+        + "".join(f' · <a href="#{esc(x.key)}">{esc(x.title)}</a>' for x in sections)
         + ' · <a href="#tables">Tables</a> · <a href="#provenance">Provenance</a></nav>',
         '<h2 id="leaderboard">Leaderboard</h2>',
         f'<div class="scroll">{leaderboard.to_html()}</div>',
         '<h2 id="figures">Figures</h2>',
     ]
-    for f in figures:
-        # Single-column figures drawn at print size look tiny on screen: show all at ~1.5x, within the page.
-        parts.append(
-            f'<figure id="{esc(f.key)}"><img src="{svg_data_uri(f.svg)}" alt="{esc(f.title)}" '
-            f'style="width: min(100%, {f.width_in * 150:.0f}px)">'
-            f"<figcaption><strong>{esc(f.title)}.</strong> {esc(f.caption)}</figcaption></figure>"
-        )
+    parts += [_figure(f) for f in figures]
     for s in skipped:
         parts.append(f'<p class="missing">{esc(s)}</p>')
+    for x in sections:
+        parts.append(f'<h2 id="{esc(x.key)}">{esc(x.title)}</h2>')
+        parts.append(f"<p>{esc(x.text)}</p>")
+        parts += [f'<div class="scroll">{t.to_html()}</div>' for t in x.tables]
+        parts += [_figure(f) for f in x.figures]
     parts.append('<h2 id="tables">Tables</h2>')
     for k, t in enumerate(tables):
         # The first (per group) open; the long per-trial table folded.

@@ -152,7 +152,7 @@ def threshold_table(result: RobustnessResult) -> Table:
         rows,
         note="At each algorithm's clean TAGP setting; "
         f"mean over {trials_note(result.n_trials, result.n_trials_total)}; "
-        f"seed {result.seed}. '—': not reached in the swept range; '≤ L': exceeded already at the first level L.",
+        f"seed {result.seed}. '—': not reached in the swept range;",
         stem="robustness_thresholds",
     )
 
@@ -227,3 +227,30 @@ def write_robustness(result: RobustnessResult, out_dir, formats: tuple[str, ...]
             for fmt in formats:
                 paths.append(atomic_write(out / f"{key}.{fmt}", lambda p, f=fmt, g=fig: g.savefig(p, format=f)))
     return paths
+
+
+def robustness_section(result: RobustnessResult, report, palette: Palette, formats: tuple[str, ...]):
+    """The report's Robustness section: its figures into ``figures/``, its tables into ``tables/``
+    (recorded in ``report``), returned as an HTML section."""
+    from broadbench.reports.build import TABLE_FORMATS, _save
+    from broadbench.reports.html import FigureBlock, Section
+
+    fig_dir, tab_dir = report.out_dir / "figures", report.out_dir / "tables"
+    blocks = []
+    for key, title, caption, fig in robustness_figures(result, palette):
+        paths, svg = _save(fig, fig_dir, key, formats)
+        report.figures[key] = paths
+        blocks.append(FigureBlock(key, title, caption, svg, float(fig.get_size_inches()[0])))
+    tables = robustness_tables(result)
+    for t in tables:
+        report.tables[t.stem] = []
+        for suffix, render in TABLE_FORMATS.items():
+            path = tab_dir / f"{t.stem}.{suffix}"
+            path.write_text(render(t), encoding="utf-8")
+            report.tables[t.stem].append(path)
+    text = (
+        f"Sensor faults added to the trials (broadbench.perturb, seed {result.seed}); each algorithm at its clean "
+        "TAGP setting (the one in the leaderboard above) and, where the store holds a re-tuning grid, re-tuned "
+        f"at each level. Mean over {trials_note(result.n_trials, result.n_trials_total)}."
+    )
+    return Section("robustness", "Robustness", text, tables, blocks)

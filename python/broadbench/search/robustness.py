@@ -100,13 +100,14 @@ def suite_targets(names: Sequence[str] | None = None) -> tuple[list[str], list[s
 STANDARD_RETUNE = {
     "madgwick": ["beta=0.01:0.3:0.01"],
     "mahony": ["Kp=0.1:2.0:0.1", "Ki=0,0.0012"],
-    "guo": ["sigma_acc=log:0.001:0.1:5", "sigma_mag=log:0.003:0.3:5"],
-    "lig": ["c_a=0.5,0.755,0.9", "c_b=0.02,0.073,0.3"],
+    "lig": ["c_a=0.5,0.755,0.9"],
+    "guo": ["sigma_acc=0.001,0.0037,0.014"],
 }
-"""Re-tuning grids of the standard suite for the built-in Rust filters: Madgwick's paper grid, a coarser
-Mahony grid (Kp step 0.1, Ki off or at the paper's 0.0012), and GUO's/LIG's most sensitive parameters
-around their leaderboard optimum (the other parameters at their defaults), so the whole suite fits in
-minutes on two cores."""
+"""Re-tuning grids of the standard suite for the built-in Rust filters: Madgwick's paper grid (30) and a
+coarser Mahony grid (Kp step 0.1 × Ki off or at the paper's 0.0012; the fused lane kernels run these in
+about a second per level), and three values of the parameter LIG and GUO are most sensitive to (their
+Kalman kernels run one setting at a time, ~30× slower per setting), the others at their defaults, so the
+suite fits in minutes on two cores."""
 
 
 # -- results -----------------------------------------------------------------------------------------

@@ -1,0 +1,173 @@
+"""Robustness sweeps: numbers against direct evaluation, store keying and resume, clean results untouched,
+the report rebuilt from the store, and the CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import search_plugins  # noqa: F401  (registers lowpass_triad, a plugin-style Python algorithm)
+from broadbench import perturb
+from broadbench.cli.main import run
+from broadbench.errors import SelectionError
+from broadbench.evaluation import evaluate_grid
+from broadbench.metrics import Metric, Rmse
+from broadbench.reports import build_report
+from broadbench.search.robustness import (
+    Curve,
+    Point,
+    Sweep,
+    load_sweeps,
+    parse_sweep,
+    robustness,
+    standard_suite,
+)
+from broadbench.store import ResultsStore
+
+TRIALS = "2,24"
+TARGETS = ["madgwick@xio", "lowpass_triad", "vqf@6D"]
+SWEEPS = [Sweep("gyro_bias", (0.5, 2.0)), Sweep("mag_hard_iron", (20.0,))]
+
+
+@pytest.fixture(scope="module")
+def swept(dataset, tmp_path_factory):
+    store = ResultsStore(tmp_path_factory.mktemp("rob") / "r.sqlite")
+    trials = dataset.trials(TRIALS)
+    result = robustness(trials, TARGETS, SWEEPS, seed=3, retune=["madgwick"], store=store)
+    return trials, store, result
+
+
+def _curve(result, label, kind):
+    return next(c for c in result.curves if c.label == label and c.sweep.kind == kind)
+
+
+def test_fixed_points_are_the_algorithm_run_on_the_perturbed_trials(swept):
+    trials, _, result = swept
+    for label, name, variant in (("madgwick@xio", "madgwick", "xio"), ("lowpass_triad", "lowpass_triad", None)):
+        c = _curve(result, label, "gyro_bias")
+        assert [p.level for p in c.fixed] == [0.0, 0.5, 2.0]
+        for p in c.fixed:
+            direct = evaluate_grid(perturb.perturb_all(trials, f"gyro_bias={p.level}", 3), name, [p.params], variant)
+            # The same kernels on the same arrays: equal to the last bit.
+            assert np.array_equal([p.rmse.total, p.rmse.heading, p.rmse.inclination], direct.rmse_deg[0].mean(axis=0))
+        assert c.fixed[0] == c.clean
+
+
+def test_six_d_variant_reads_inclination_only_and_ignores_the_magnetometer(swept):
+    _, _, result = swept
+    c = _curve(result, "vqf@6D", "mag_hard_iron")
+    assert c.tuned_on is Metric.INCLINATION and np.isnan(c.clean.rmse.total)
+    assert c.fixed[-1].rmse.inclination == c.clean.rmse.inclination  # 6D never reads mag: identical
+    assert c.threshold() is None
+
+
+def test_retuned_is_never_worse_than_fixed_and_only_where_asked(swept):
+    _, _, result = swept
+    c = _curve(result, "madgwick@xio", "gyro_bias")
+    assert c.retuned is not None and all(r.n_settings == 30 for r in c.retuned)
+    assert all(r.rmse.total <= f.rmse.total for r, f in zip(c.retuned, c.fixed, strict=True))
+    assert _curve(result, "lowpass_triad", "gyro_bias").retuned is None
+
+
+def test_threshold_interpolates_the_first_crossing():
+    def pt(level, total):
+        return Point(level, Rmse(total, total, total), {})
+
+    sweep = Sweep("gyro_bias", (1.0, 2.0, 3.0))
+    curve = Curve("a", "v", "a", sweep, 0, Metric.TOTAL, pt(0, 2.0), [pt(0, 2.0), pt(1, 2.5), pt(2, 3.5), pt(3, 9)])
+    assert curve.threshold() == pytest.approx(1.5)  # 2.5 → 3.5 crosses 3.0 halfway
+    flat = Curve("a", "v", "a", sweep, 0, Metric.TOTAL, pt(0, 2.0), [pt(0, 2.0), pt(1, 2.9)])
+    assert flat.threshold() is None
+
+
+def test_the_store_keys_sweeps_by_spec_and_seed_and_resumes(swept):
+    trials, store, result = swept
+    names = {r["trial"] for r in store.perturbed_rows()}
+    assert {n for n in names if n.endswith("~gyro_bias=0.5~s3")} == {f"{t.name}~gyro_bias=0.5~s3" for t in trials}
+    again = robustness(trials, TARGETS, SWEEPS, seed=3, retune=["madgwick"], store=store)
+    assert again.computed == 0 and again.reused > 0
+    assert [c.to_json() for c in again.curves] == [c.to_json() for c in result.curves]
+    other_seed = robustness(trials, ["madgwick@xio"], SWEEPS[:1], seed=4, store=store)
+    assert other_seed.computed > 0
+
+
+def test_clean_results_leave_perturbed_rows_out(swept):
+    _, store, _ = swept
+    grid = store.load("madgwick", "xio")
+    assert all(perturb.SEP not in n for n in grid.trial_names) and len(grid.trial_names) == 2
+    entry = next(e for e in store.entries() if e.algorithm == "madgwick")
+    assert entry.n_trials == 2
+
+
+def test_load_sweeps_rebuilds_the_run_from_the_store(swept):
+    _, store, result = swept
+    clean = {(c.algorithm, c.variant): c.clean.params for c in result.curves}
+    loaded = load_sweeps(store, clean)
+    by = {(c.label, c.sweep.kind, c.seed): c.to_json() for c in loaded.curves}
+    for c in result.curves:
+        got = by[(c.label, c.sweep.kind, c.seed)]
+        assert got["fixed"] == c.to_json()["fixed"] and got["clean_params"] == c.clean.params
+        if c.retuned:
+            assert got["retuned"] == c.to_json()["retuned"]
+
+
+def test_report_has_a_robustness_section_when_the_store_holds_sweeps(swept, tmp_path):
+    _, store, _ = swept
+    report = build_report(store, ["madgwick@xio", "vqf@6D"], tmp_path / "rep", formats=("svg",))
+    assert "robustness_gyro_bias" in report.figures and "robustness_thresholds" in report.tables
+    html = report.html.read_text()
+    assert '<h2 id="robustness">Robustness</h2>' in html
+    md = (tmp_path / "rep" / "tables" / "robustness_gyro_bias.md").read_text()
+    assert "madgwick@xio" in md and "2 of 39 trials" in md
+
+
+def test_report_without_sweeps_has_no_robustness_section(dataset, tmp_path):
+    store = ResultsStore(tmp_path / "clean.sqlite")
+    from broadbench.execution import run_grid
+
+    run_grid(dataset.trials(TRIALS), "madgwick", {"beta": [0.05, 0.1]}, "xio", store=store)
+    report = build_report(store, None, tmp_path / "rep", formats=("svg",))
+    assert "Robustness" not in report.html.read_text() and not any(k.startswith("robustness") for k in report.tables)
+
+
+@pytest.mark.parametrize(
+    ("text", "kind", "levels", "fixed"),
+    [
+        ("gyro_bias=0:2:0.5", "gyro_bias", (0.0, 0.5, 1.0, 1.5, 2.0), ()),
+        ("gyro_bias=1+mag_hard_iron=0,10", "mag_hard_iron", (0.0, 10.0), (("gyro_bias", 1.0),)),
+        ("rate=100,50", "rate", (50.0, 100.0), ()),
+    ],
+)
+def test_parse_sweep(text, kind, levels, fixed):
+    s = parse_sweep(text)
+    assert (s.kind, s.levels, s.fixed) == (kind, levels, fixed)
+
+
+def test_rate_levels_run_from_clean_to_the_lowest_rate():
+    assert Sweep("rate", (100.0, 25.0, 50.0)).ordered_levels == [0.0, 100.0, 50.0, 25.0]
+
+
+def test_two_swept_kinds_in_one_perturb_is_an_error():
+    with pytest.raises(SelectionError, match="sweeps 2 kinds"):
+        parse_sweep("gyro_bias=0,1+mag_noise=0,1")
+
+
+def test_standard_suite_documents_every_range():
+    suite = standard_suite()
+    assert len(suite) >= 12
+    for s in suite:
+        assert perturb.KINDS[s.kind].source and 0.0 in s.levels
+
+
+def test_cli_json_and_one_line_errors(tmp_path, capsys, data_dir):
+    argv = ["robustness", "madgwick@xio", "--trials", "2", "--store", str(tmp_path / "c.sqlite")]
+    assert run([*argv, "--perturb", "gyro_noise=0,0.5", "--json", "--data", str(data_dir)]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["n_trials"] == 1 and doc["curves"][0]["perturbation"] == "gyro_noise"
+    assert [p["level"] for p in doc["curves"][0]["fixed"]] == [0.0, 0.5]
+    assert run([*argv, "--perturb", "gyro_bais=1"]) == 2
+    assert "unknown perturbation 'gyro_bais'" in capsys.readouterr().err
+    assert run([*argv, "--suite", "deluxe"]) == 2
+    assert run(["robustness", "madgwick", "--grid", "beta=0.1"]) == 2
