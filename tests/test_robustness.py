@@ -171,3 +171,19 @@ def test_cli_json_and_one_line_errors(tmp_path, capsys, data_dir):
     assert "unknown perturbation 'gyro_bais'" in capsys.readouterr().err
     assert run([*argv, "--suite", "deluxe"]) == 2
     assert run(["robustness", "madgwick", "--grid", "beta=0.1"]) == 2
+
+
+def test_readme_robustness_examples_run(tmp_path, monkeypatch, capsys):
+    from test_readme import README, section_commands
+
+    monkeypatch.chdir(tmp_path)
+    commands = section_commands("Robustness: sensor faults")
+    assert len(commands) == 3
+    for argv in commands:
+        assert run(argv) == 0, argv
+    assert (tmp_path / "robustness" / "robustness_thresholds.md").is_file()
+    text = README.read_text(encoding="utf-8")
+    section = text[text.index("## Robustness: sensor faults") :]
+    code = section[section.index("```python\n") + 10 : section.index("```", section.index("```python\n") + 10)]
+    exec(compile(code, "README.md", "exec"), {})
+    assert "24_disturbed_tapping_A~gyro_bias=1+mag_hard_iron=20~s0" in capsys.readouterr().out
