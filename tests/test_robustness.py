@@ -185,5 +185,5 @@ def test_readme_robustness_examples_run(tmp_path, monkeypatch, capsys):
     text = README.read_text(encoding="utf-8")
     section = text[text.index("## Robustness: sensor faults") :]
     code = section[section.index("```python\n") + 10 : section.index("```", section.index("```python\n") + 10)]
-    exec(compile(code, "README.md", "exec"), {})
+    exec(compile(code, "README.md", "exec"), {})  # noqa: S102 (the README example runs as written)
     assert "24_disturbed_tapping_A~gyro_bias=1+mag_hard_iron=20~s0" in capsys.readouterr().out
