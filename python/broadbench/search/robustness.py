@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,7 +21,7 @@ from broadbench import N_TRIALS_TOTAL, perturb
 from broadbench.algorithms import get
 from broadbench.errors import SelectionError
 from broadbench.evaluation import GridResult, expand_grid
-from broadbench.execution import run_grid
+from broadbench.execution import run_grid, worker_pool
 from broadbench.metrics import METRICS, Metric, Rmse
 from broadbench.search.grid import parse_grid_item, resolve_grid
 from broadbench.search.leaderboard import BUDGET, parse_target, uses_grid
@@ -348,17 +349,20 @@ def robustness(
         for level in [None, *sweep.ordered_levels]:  # None: the clean trials
             spec = () if level is None else sweep.spec(level)
             ptrials = perturb.perturb_all(trials, spec, seed)  # once per (trial, level), for every algorithm
-            for algo, variant in pairs:
-                key = (algo.name, variant)
-                tuned_on = _tune_on(algo.name, variant)
-                settings = grids.get(key, [])
-                if clean[key] not in settings:
-                    settings = [clean[key], *settings]
-                r = run_grid(ptrials, algo.name, settings, variant, store=store, **options)
-                computed, reused = computed + r.computed, reused + r.reused
-                fixed, best = points[key]
-                fixed.append(point_at(r.grid, clean[key], level or 0.0, tuned_on is not Metric.TOTAL))
-                best.append(best_point(r.grid, level or 0.0, tuned_on))
+            with ExitStack() as stack:
+                # One pool per level for the Python algorithms (its workers start on the first task only).
+                pool = stack.enter_context(worker_pool(jobs, ptrials)) if jobs > 1 and not scheduler else None
+                for algo, variant in pairs:
+                    key = (algo.name, variant)
+                    tuned_on = _tune_on(algo.name, variant)
+                    settings = grids.get(key, [])
+                    if clean[key] not in settings:
+                        settings = [clean[key], *settings]
+                    r = run_grid(ptrials, algo.name, settings, variant, store=store, pool=pool, **options)
+                    computed, reused = computed + r.computed, reused + r.reused
+                    fixed, best = points[key]
+                    fixed.append(point_at(r.grid, clean[key], level or 0.0, tuned_on is not Metric.TOTAL))
+                    best.append(best_point(r.grid, level or 0.0, tuned_on))
         for algo, variant in pairs:
             fixed, best = points[(algo.name, variant)]
             curves.append(
