@@ -122,6 +122,19 @@ def _dataset_stats(data, trial_names: list[str]) -> tuple[list, int]:
     return [trial_stats(ds.load(n)) for n in trial_names if n in present], ds.n_total
 
 
+def write_tables(tables: list[Table], folder: Path) -> dict[str, list[Path]]:
+    """Each table as Markdown, CSV and LaTeX in ``folder`` (atomically); stem → the paths written."""
+    from broadbench.prep.write import atomic_write
+
+    out: dict[str, list[Path]] = {}
+    for t in tables:
+        for suffix, render in TABLE_FORMATS.items():
+            text = render(t)
+            path = atomic_write(folder / f"{t.stem}.{suffix}", lambda p, x=text: p.write_text(x, encoding="utf-8"))
+            out.setdefault(t.stem, []).append(path)
+    return out
+
+
 def _save(fig: Figure, out: Path, stem: str, formats: tuple[str, ...]) -> tuple[list[Path], bytes]:
     paths = []
     with figure_style():
@@ -273,12 +286,7 @@ def build_report_from_results(
         else:
             report.skipped.append("Figure 4: none of the reported trials is present in the dataset folder.")
     tables = [leaderboard_table(results), group_table(results), trial_table(results)]
-    for t in tables:
-        report.tables[t.stem] = []
-        for suffix, render in TABLE_FORMATS.items():
-            path = tab_dir / f"{t.stem}.{suffix}"
-            path.write_text(render(t), encoding="utf-8")
-            report.tables[t.stem].append(path)
+    report.tables.update(write_tables(tables, tab_dir))
     sections = [robustness_section(robustness, report, palette, formats)] if robustness is not None else []
     provenance = [
         ("broadbench", __version__),

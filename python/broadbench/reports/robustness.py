@@ -207,7 +207,7 @@ def write_robustness(result: RobustnessResult, out_dir, formats: tuple[str, ...]
 
     from broadbench.errors import DataError
     from broadbench.prep.write import atomic_write
-    from broadbench.reports.build import TABLE_FORMATS
+    from broadbench.reports.build import write_tables
 
     out = Path(out_dir)
     try:
@@ -216,11 +216,7 @@ def write_robustness(result: RobustnessResult, out_dir, formats: tuple[str, ...]
         raise DataError(
             f"cannot create the folder ({e.strerror})", where=str(out), hint="give another -o DIR"
         ) from None
-    paths = []
-    for table in robustness_tables(result):
-        for suffix, render in TABLE_FORMATS.items():
-            text = render(table)
-            paths.append(atomic_write(out / f"{table.stem}.{suffix}", lambda p, t=text: p.write_text(t, "utf-8")))
+    paths = [p for written in write_tables(robustness_tables(result), out).values() for p in written]
     palette = Palette(c.label for c in result.curves)
     for key, _, _, fig in robustness_figures(result, palette):
         with figure_style():
@@ -232,7 +228,7 @@ def write_robustness(result: RobustnessResult, out_dir, formats: tuple[str, ...]
 def robustness_section(result: RobustnessResult, report, palette: Palette, formats: tuple[str, ...]):
     """The report's Robustness section: its figures into ``figures/``, its tables into ``tables/``
     (recorded in ``report``), returned as an HTML section."""
-    from broadbench.reports.build import TABLE_FORMATS, _save
+    from broadbench.reports.build import _save, write_tables
     from broadbench.reports.html import FigureBlock, Section
 
     fig_dir, tab_dir = report.out_dir / "figures", report.out_dir / "tables"
@@ -242,12 +238,7 @@ def robustness_section(result: RobustnessResult, report, palette: Palette, forma
         report.figures[key] = paths
         blocks.append(FigureBlock(key, title, caption, svg, float(fig.get_size_inches()[0])))
     tables = robustness_tables(result)
-    for t in tables:
-        report.tables[t.stem] = []
-        for suffix, render in TABLE_FORMATS.items():
-            path = tab_dir / f"{t.stem}.{suffix}"
-            path.write_text(render(t), encoding="utf-8")
-            report.tables[t.stem].append(path)
+    report.tables.update(write_tables(tables, tab_dir))
     text = (
         f"Sensor faults added to the trials (broadbench.perturb, seed {result.seed}); each algorithm at its clean "
         "TAGP setting (the one in the leaderboard above) and, where the store holds a re-tuning grid, re-tuned "
