@@ -13,6 +13,7 @@ from broadbench import perturb
 from broadbench.cli.main import run
 from broadbench.errors import SelectionError
 from broadbench.evaluation import evaluate_grid
+from broadbench.execution import run_grid
 from broadbench.metrics import Metric, Rmse
 from broadbench.reports import build_report
 from broadbench.search.robustness import (
@@ -82,6 +83,27 @@ def test_threshold_interpolates_the_first_crossing():
     assert flat.threshold() is None
 
 
+def test_threshold_of_a_rate_interpolates_in_one_over_the_rate():
+    def pt(level, total):
+        return Point(level, Rmse(total, total, total), {})
+
+    sweep = Sweep("rate", (100.0, 50.0))
+    curve = Curve("a", "v", "a", sweep, 0, Metric.TOTAL, pt(0, 2.0), [pt(0, 2.0), pt(100, 2.5), pt(50, 3.5)])
+    assert curve.threshold() == pytest.approx(1 / 0.015)  # halfway between 1/100 and 1/50: 66.7 Hz
+
+
+def test_a_retune_grid_holding_the_clean_setting_fills_every_cell(dataset, tmp_path):
+    # The clean setting is also a grid point: it must be one row, computed once, not a second empty one.
+    trials = dataset.trials("2")
+    store = ResultsStore(tmp_path / "g.sqlite")
+    run_grid(trials, "lowpass_triad", {"tau": [0.2]}, store=store)
+    r = robustness(trials, ["lowpass_triad"], [Sweep("acc_noise", (0.3,))], retune=True,
+                   retune_grids={"lowpass_triad": ["tau=0.1,0.2,0.5"]}, store=store)  # fmt: skip
+    c = r.curves[0]
+    assert c.clean.params == {"tau": 0.2} and [p.n_settings for p in c.retuned] == [3, 3]
+    assert all(np.isfinite(p.rmse.total) for p in c.fixed + c.retuned)
+
+
 def test_the_store_keys_sweeps_by_spec_and_seed_and_resumes(swept):
     trials, store, result = swept
     names = {r["trial"] for r in store.perturbed_rows()}
@@ -125,8 +147,6 @@ def test_report_has_a_robustness_section_when_the_store_holds_sweeps(swept, tmp_
 
 def test_report_without_sweeps_has_no_robustness_section(dataset, tmp_path):
     store = ResultsStore(tmp_path / "clean.sqlite")
-    from broadbench.execution import run_grid
-
     run_grid(dataset.trials(TRIALS), "madgwick", {"beta": [0.05, 0.1]}, "xio", store=store)
     report = build_report(store, None, tmp_path / "rep", formats=("svg",))
     assert "Robustness" not in report.html.read_text() and not any(k.startswith("robustness") for k in report.tables)

@@ -108,7 +108,7 @@ def sweep_table(result: RobustnessResult, sweep: Sweep) -> Table:
                     c.label + (" (6D, incl.)" if c.six_d else ""),
                     mode,
                     format_params(c.clean.params) if mode != "re-tuned" else "per level",
-                    _value(c, c.clean),
+                    _value(c, points[0] if points[0].level == 0 and not sweep.fixed else c.clean),
                     *[at.get(lv, math.nan) for lv in levels],
                     _threshold_text(threshold, levels),
                 ]

@@ -160,15 +160,23 @@ class Curve:
         """The level at which the tuned-on metric first exceeds the clean value by THRESHOLD_DEG,
         interpolated linearly between the two swept levels around it; None if it never does."""
         points = self.fixed if points is None else points
+        # A re-tuned curve is measured against its own clean value (re-tuned at level 0).
+        base = points[0] if points and points[0].level == 0 and not self.sweep.fixed else self.clean
         m = self.tuned_on
-        limit = self.clean.rmse[m] + THRESHOLD_DEG
-        prev = self.clean
+        limit = base.rmse[m] + THRESHOLD_DEG
+        kind = perturb.kind(self.sweep.kind)
+        prev = base
         for p in points:
+            if p is base:
+                continue
             if not np.isfinite(p.rmse[m]) or p.rmse[m] > limit:
                 if not np.isfinite(p.rmse[m]) or not np.isfinite(prev.rmse[m]):
                     return p.level
                 frac = (limit - prev.rmse[m]) / (p.rmse[m] - prev.rmse[m])
-                return float(prev.level + frac * (p.level - prev.level))
+                # Between the two levels in severity: a rate or range interpolates in 1/level, 0 being off.
+                lo, hi = kind.severity(prev.level if prev is not self.clean else 0.0), kind.severity(p.level)
+                at = lo + frac * (hi - lo)
+                return float(1.0 / at if kind.harsher == "lower" else at)
             prev = p
         return None
 
@@ -287,8 +295,15 @@ def clean_setting(
     return best.params, source, result.computed
 
 
-def _retune_grid(algo, items: list[str] | None) -> list[dict[str, float]]:
-    return expand_grid(resolve_grid(algo, items))
+def _with_clean(algo, variant: str, clean: dict[str, float], items: list[str]) -> list[dict[str, float]]:
+    """The clean setting first, then the re-tuning grid (``--grid`` items; none: the default grid)
+    resolved to full settings, each setting once
+    (a grid point equal to the clean setting must not be a second row of the same cells)."""
+    out = {canonical_params(clean): clean}
+    for s in expand_grid(resolve_grid(algo, items or None)):
+        full = algo.resolve(variant, s)[1]
+        out.setdefault(canonical_params(full), full)
+    return list(out.values())
 
 
 def robustness(
@@ -339,7 +354,9 @@ def robustness(
         computed += n
     wants_retune = (lambda a: True) if retune is True else (lambda a: bool(retune) and a in retune)
     grids = {
-        (algo.name, variant): _retune_grid(algo, (retune_grids or {}).get(algo.name))
+        (algo.name, variant): _with_clean(
+            algo, variant, clean[(algo.name, variant)], (retune_grids or {}).get(algo.name, [])
+        )
         for algo, variant in pairs
         if wants_retune(algo.name) and algo.params
     }
@@ -355,9 +372,7 @@ def robustness(
                 for algo, variant in pairs:
                     key = (algo.name, variant)
                     tuned_on = _tune_on(algo.name, variant)
-                    settings = grids.get(key, [])
-                    if clean[key] not in settings:
-                        settings = [clean[key], *settings]
+                    settings = grids.get(key, [clean[key]])
                     r = run_grid(ptrials, algo.name, settings, variant, store=store, pool=pool, **options)
                     computed, reused = computed + r.computed, reused + r.reused
                     fixed, best = points[key]
