@@ -21,6 +21,7 @@ import hashlib
 import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -65,9 +66,15 @@ def _unit_vector(rng: np.random.Generator) -> np.ndarray:
     return v / np.linalg.norm(v)
 
 
+def _with(t: Trial, channel: str, values: np.ndarray) -> Trial:
+    """``t`` with one IMU channel (``gyr``, ``acc`` or ``mag``) replaced."""
+    fields: dict[str, Any] = {channel: values}
+    return replace(t, **fields)
+
+
 def _bias(channel: str, scale: float) -> Callable:
     def apply(t: Trial, level: float, rng: np.random.Generator) -> Trial:
-        return replace(t, **{channel: getattr(t, channel) + (level * scale) * _unit_vector(rng)})
+        return _with(t, channel, getattr(t, channel) + (level * scale) * _unit_vector(rng))
 
     return apply
 
@@ -75,7 +82,7 @@ def _bias(channel: str, scale: float) -> Callable:
 def _noise(channel: str, scale: float) -> Callable:
     def apply(t: Trial, level: float, rng: np.random.Generator) -> Trial:
         x = getattr(t, channel)
-        return replace(t, **{channel: x + (level * scale) * rng.standard_normal(x.shape)})
+        return _with(t, channel, x + (level * scale) * rng.standard_normal(x.shape))
 
     return apply
 
@@ -83,7 +90,7 @@ def _noise(channel: str, scale: float) -> Callable:
 def _matrix(channel: str, make: Callable[[float, np.random.Generator], np.ndarray]) -> Callable:
     def apply(t: Trial, level: float, rng: np.random.Generator) -> Trial:
         m = make(level, rng)
-        return replace(t, **{channel: np.ascontiguousarray(getattr(t, channel) @ m.T)})
+        return _with(t, channel, np.ascontiguousarray(getattr(t, channel) @ m.T))
 
     return apply
 
@@ -213,7 +220,7 @@ def _clip(channel: str, scale: float) -> Callable:
         if level == 0:  # 0 means no range limit
             return t
         r = level * scale
-        return replace(t, **{channel: np.clip(getattr(t, channel), -r, r)})
+        return _with(t, channel, np.clip(getattr(t, channel), -r, r))
 
     return apply
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from typing import Any
 
 import click
 import typer
@@ -16,6 +17,7 @@ from broadbench.cli import (
     eval_cmd,
     prep_cmd,
     quality_cmd,
+    rank_cmd,
     report_cmd,
     results_cmd,
     robustness_cmd,
@@ -34,7 +36,7 @@ app = typer.Typer(
 _state = {"debug": False}
 # Usage errors (unknown command or option, bad value): click's own, and the copy of click that typer ≥ 0.22
 # vendors, whose exceptions derive from typer.TyperException instead.
-_USAGE_ERRORS: tuple[type[Exception], ...] = (click.ClickException,) + (
+_USAGE_ERRORS: tuple[type[Any], ...] = (click.ClickException,) + (
     (typer.TyperException,) if hasattr(typer, "TyperException") else ()
 )
 
@@ -62,6 +64,7 @@ algorithms_cmd.register(app)
 search_cmd.register(app)
 results_cmd.register(app)
 compare_cmd.register(app)
+rank_cmd.register(app)
 report_cmd.register(app)
 robustness_cmd.register(app)
 quality_cmd.register()

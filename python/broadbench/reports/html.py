@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import base64
 import html
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from broadbench.reports.tables import Table
@@ -83,7 +84,7 @@ def render_html(
     tables: list[Table],
     hashes: list[tuple[str, str]],
     skipped: list[str],
-    sections: list[Section] = (),
+    sections: Sequence[Section] = (),
 ) -> str:
     esc = html.escape
     parts = [
@@ -93,7 +94,8 @@ def render_html(
         '<meta charset="utf-8">',
         '<meta name="viewport" content="width=device-width, initial-scale=1">',
         # No network: the report must render identically offline, so it may load nothing at all.
-        "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; img-src data:; style-src 'unsafe-inline'\">",
+        '<meta http-equiv="Content-Security-Policy" '
+        "content=\"default-src 'none'; img-src data:; style-src 'unsafe-inline'\">",
         f"<title>{esc(title)}</title>",
         f"<style>{_CSS}</style>",
         "</head>",

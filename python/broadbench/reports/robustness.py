@@ -18,7 +18,7 @@ from broadbench import perturb, trials_note
 from broadbench.metrics import METRICS, Metric
 from broadbench.reports.results import format_params
 from broadbench.reports.style import DOUBLE_COLUMN_IN, METRIC_LABEL, NEUTRAL, Palette, figure_style
-from broadbench.reports.tables import Table
+from broadbench.reports.tables import Cell, Table
 from broadbench.search.robustness import THRESHOLD_DEG, Curve, RobustnessResult, Sweep
 
 
@@ -96,7 +96,7 @@ def sweep_table(result: RobustnessResult, sweep: Sweep) -> Table:
     curves = [c for c in result.curves if c.sweep == sweep]
     levels = sorted({p.level for c in curves for p in c.fixed}, key=perturb.kind(sweep.kind).severity)
     unit = perturb.kind(sweep.kind).unit
-    rows = []
+    rows: list[list[Cell]] = []
     for c in curves:
         for mode, points in (("clean TAGP setting", c.fixed), ("re-tuned", c.retuned)):
             if not points:
@@ -137,10 +137,10 @@ def threshold_table(result: RobustnessResult) -> Table:
     sweeps = result.sweeps()
     labels = list(dict.fromkeys(c.label for c in result.curves))
     by = {(c.label, c.sweep): c for c in result.curves}
-    rows = []
+    rows: list[list[Cell]] = []
     for label in labels:
         first = next(c for c in result.curves if c.label == label)
-        row = [label + (" (6D, incl.)" if first.six_d else ""), _value(first, first.clean)]
+        row: list[Cell] = [label + (" (6D, incl.)" if first.six_d else ""), _value(first, first.clean)]
         for s in sweeps:
             c = by.get((label, s))
             levels = [p.level for p in c.fixed] if c else []

@@ -17,6 +17,7 @@ import numpy as np
 from broadbench import trials_note
 from broadbench.metrics import METRICS
 from broadbench.reports.results import AlgorithmResult, common_trial_count, format_params
+from broadbench.search.ranking import Ranking
 
 
 @dataclass(frozen=True)
@@ -61,12 +62,12 @@ class Table:
         writer.writerow(header)
         for row in self.rows:
             cells: list[str] = []
-            for i, c in enumerate(row):
+            for i, cell in enumerate(row):
                 if i in interval_cols:
-                    lo, hi = (c.lo, c.hi) if isinstance(c, Interval) else (None, None)
+                    lo, hi = (cell.lo, cell.hi) if isinstance(cell, Interval) else (None, None)
                     cells += [_raw(lo), _raw(hi)]
                 else:
-                    cells.append(_raw(c))
+                    cells.append(_raw(cell))
             writer.writerow(cells)
         return buf.getvalue()
 
@@ -92,10 +93,12 @@ class Table:
     def to_html(self) -> str:
         text = [all(isinstance(r[i], str) for r in self.rows) for i in range(len(self.columns))]
         head = "".join(
-            ('<th class="text">' if t else "<th>") + f"{html.escape(c)}</th>" for c, t in zip(self.columns, text)
+            ('<th class="text">' if t else "<th>") + f"{html.escape(c)}</th>"
+            for c, t in zip(self.columns, text, strict=True)
         )
         body = "".join(
-            "<tr>" + "".join(_td(c, self.digits, t) for c, t in zip(row, text)) + "</tr>" for row in self.rows
+            "<tr>" + "".join(_td(c, self.digits, t) for c, t in zip(row, text, strict=True)) + "</tr>"
+            for row in self.rows
         )
         caption = f"<caption>{html.escape(self.title)}</caption>"
         foot = f'<p class="note">{html.escape(self.note)}</p>' if self.note else ""
@@ -158,10 +161,28 @@ def _latex(text: str) -> str:
 # The three tables -------------------------------------------------------------------------------------------
 
 
-def leaderboard_table(results: list[AlgorithmResult]) -> Table:
-    """One row per algorithm, best TAGP first."""
+def leaderboard_table(results: list[AlgorithmResult], ranking: Ranking | None = None) -> Table:
+    """One row per algorithm, best TAGP first; with a :class:`~broadbench.search.ranking.Ranking` of the
+    same results, also each one's bootstrap rank interval and whether it is statistically tied with the
+    leader (not significantly different from the best mean rank)."""
     ordered = sorted(results, key=lambda r: (np.nan_to_num(r.tagp.total, nan=np.inf), r.label))
-    rows = [
+    tied = ranking.tied_with_leader() if ranking is not None else set()
+    intervals = (
+        dict(zip(ranking.labels, ranking.rank_interval, strict=True))
+        if ranking is not None and ranking.rank_interval is not None
+        else {}
+    )
+
+    def rank_cells(r: AlgorithmResult) -> list:
+        if ranking is None:
+            return []
+        interval = intervals.get(r.label)
+        return [
+            Interval(*map(float, interval)) if interval is not None else None,
+            ("yes" if r.label in tied else "no") if r.label in ranking.labels else "—",
+        ]
+
+    rows: list[list[Cell]] = [
         [
             r.algorithm,
             r.variant,
@@ -173,6 +194,7 @@ def leaderboard_table(results: list[AlgorithmResult]) -> Table:
             r.cv_loto,
             r.cv_logo,
             Interval(*r.ci95),
+            *rank_cells(r),
         ]
         for r in ordered
     ]
@@ -190,25 +212,33 @@ def leaderboard_table(results: list[AlgorithmResult]) -> Table:
             "CV TAGP LOTO [°]",
             "CV TAGP LOGO [°]",
             "TAGP 95 % CI [°]",
+            *(["rank (95 % interval)", "tied with leader"] if ranking is not None else []),
         ],
         rows,
         note=f"Mean over {trials_note(n, total)}. CV TAGP: the setting tuned on the other trials "
         "(LOTO: leave one trial out; LOGO: leave one group out) scored on the held-out ones. "
-        "CI: percentile bootstrap over trials." + _six_d_note(results),
+        "CI: percentile bootstrap over trials."
+        + (
+            " Rank interval: bootstrap over trials, settings re-tuned; tied with leader: not significantly "
+            f"different from the best mean rank (Wilcoxon, Holm, α = {ranking.alpha:g})."
+            if ranking is not None
+            else ""
+        )
+        + _six_d_note(results),
         stem="leaderboard",
     )
 
 
 def group_table(results: list[AlgorithmResult]) -> Table:
     """Per group and algorithm: present trials, mean RMSE at the TAGP setting and with per-trial optimal settings."""
-    rows = []
+    rows: list[list[Cell]] = []
     for g, (n, _, _) in results[0].groups().items():
         if n == 0:  # one line says it, instead of a row of dashes per algorithm
-            rows.append([g, 0, "no present trial"] + [None] * (2 * len(METRICS)))
+            rows.append([g, 0, "no present trial", *[None] * (2 * len(METRICS))])
             continue
         for r in results:
-            _, tagp, itop = r.groups().get(g, (0, None, None))
-            rows.append([g, n, r.label] + [tagp[m] for m in METRICS] + [itop[m] for m in METRICS])
+            _, tagp, itop = r.groups().get(g, (0, r.rmse(None), r.rmse(None)))  # NaN: shown as a dash
+            rows.append([g, n, r.label, *(tagp[m] for m in METRICS), *(itop[m] for m in METRICS)])
     n, total = common_trial_count(results)
     return Table(
         "Per group: mean RMSE at the TAGP setting and with per-trial optimal settings",
@@ -224,7 +254,7 @@ def group_table(results: list[AlgorithmResult]) -> Table:
 
 def trial_table(results: list[AlgorithmResult]) -> Table:
     """Per trial and algorithm: RMSE at the TAGP setting, and the trial's own best total RMSE and setting."""
-    rows = []
+    rows: list[list[Cell]] = []
     for t in results[0].summary["trials"]:
         for r in results:
             tagp, best, setting = r.trial(t)

@@ -14,6 +14,7 @@ import json
 from collections.abc import Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -332,7 +333,7 @@ def robustness(
         raise SelectionError("no perturbation to sweep", hint="give --perturb KIND=LEVELS or --suite standard")
     store = store if store is not None else ResultsStore(":memory:")
     total = n_trials_total or max(N_TRIALS_TOTAL, len(trials))
-    options = {
+    options: dict[str, Any] = {
         "jobs": jobs,
         "scheduler": scheduler,
         "progress": progress,
@@ -352,13 +353,13 @@ def robustness(
             trials, algo.name, variant, store=store, **options
         )
         computed += n
-    wants_retune = (lambda a: True) if retune is True else (lambda a: bool(retune) and a in retune)
+    retuned = {a.name for a, _ in pairs} if retune is True else set(retune or ())
     grids = {
         (algo.name, variant): _with_clean(
             algo, variant, clean[(algo.name, variant)], (retune_grids or {}).get(algo.name, [])
         )
         for algo, variant in pairs
-        if wants_retune(algo.name) and algo.params
+        if algo.name in retuned and algo.params
     }
     curves = []
     for sweep in sweeps:
@@ -429,6 +430,8 @@ def load_sweeps(store: ResultsStore, clean_params: dict[tuple[str, str], dict[st
         if (row["algorithm"], row["variant"]) not in clean_params or not _is_current(row["algorithm"], row["version"]):
             continue
         parsed = perturb.parse_name(row["trial"])
+        if parsed is None:  # perturbed_rows holds perturbed trials only
+            continue
         entry = found.setdefault((row["algorithm"], row["variant"], row["version"]), {})
         sweep = entry.setdefault((_kinds(parsed.spec), parsed.seed), ({}, set()))
         sweep[0].setdefault(parsed.spec, {})[row["trial"]] = (parsed.base, row["file_hash"])
