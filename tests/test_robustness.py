@@ -90,6 +90,9 @@ def test_threshold_of_a_rate_interpolates_in_one_over_the_rate():
     sweep = Sweep("rate", (100.0, 50.0))
     curve = Curve("a", "v", "a", sweep, 0, Metric.TOTAL, pt(0, 2.0), [pt(0, 2.0), pt(100, 2.5), pt(50, 3.5)])
     assert curve.threshold() == pytest.approx(1 / 0.015)  # halfway between 1/100 and 1/50: 66.7 Hz
+    early = Curve("a", "v", "a", sweep, 0, Metric.TOTAL, pt(0, 2.0), [pt(0, 2.0), pt(100, 4.0)])
+    # Off counts as BROAD's own 285.7 Hz: halfway in 1/rate between it and 100 Hz, never above the native rate.
+    assert early.threshold() == pytest.approx(2 / (7 / 2000 + 1 / 100))
 
 
 def test_a_retune_grid_holding_the_clean_setting_fills_every_cell(dataset, tmp_path):

@@ -53,11 +53,13 @@ class Kind:
     harsher: str = "higher"  # "lower": a smaller non-zero level is the harsher fault (a range, a rate); 0 is off
     suite: tuple[float, ...] = ()
     source: str = ""
+    native: float = 0.0  # for "lower" kinds: the value level 0 (off) stands for, BROAD's own rate or range
 
     def severity(self, level: float) -> float:
-        """Orders levels from clean to harshest (0 is clean for every kind)."""
+        """Orders levels from clean to harshest (0 is clean for every kind); for a rate or range it is
+        1/level, level 0 counting as BROAD's own value, so interpolation never leaves that range."""
         if self.harsher == "lower":
-            return 0.0 if level == 0 else 1.0 / level
+            return 1.0 / (level or self.native)
         return abs(level)
 
 
@@ -342,6 +344,7 @@ KINDS: dict[str, Kind] = {
             harsher="lower",
             suite=(0.0, 100.0, 50.0, 25.0),
             source="paper §4.1: 286 Hz; wearables and phones log at 25–100 Hz",
+            native=2000.0 / 7.0,
         ),
         Kind(
             "time_offset",
@@ -367,6 +370,7 @@ KINDS: dict[str, Kind] = {
             harsher="lower",
             suite=(0.0, 500.0, 250.0),
             source="paper §4.1: ±2000 °/s, BROAD peaks up to 1116 °/s; consumer ranges ±125–2000 °/s",
+            native=2000.0,
         ),
         Kind(
             "acc_range",
@@ -376,6 +380,7 @@ KINDS: dict[str, Kind] = {
             harsher="lower",
             suite=(0.0, 39.2, 19.6),
             source="paper §4.1: ±16 g, BROAD peaks up to 67 m/s²; consumer ranges ±2–16 g",
+            native=16 * 9.81,
         ),
     )
 }

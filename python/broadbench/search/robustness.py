@@ -175,7 +175,7 @@ class Curve:
                     return p.level
                 frac = (limit - prev.rmse[m]) / (p.rmse[m] - prev.rmse[m])
                 # Between the two levels in severity: a rate or range interpolates in 1/level, 0 being off.
-                lo, hi = kind.severity(prev.level if prev is not self.clean else 0.0), kind.severity(p.level)
+                lo, hi = kind.severity(prev.level), kind.severity(p.level)
                 at = lo + frac * (hi - lo)
                 return float(1.0 / at if kind.harsher == "lower" else at)
             prev = p
