@@ -26,6 +26,7 @@ from broadbench.reports.results import AlgorithmResult, _heading_meaningless, co
 from broadbench.reports.robustness import robustness_section
 from broadbench.reports.style import Palette, figure_style
 from broadbench.reports.tables import Table, group_table, leaderboard_table, trial_table
+from broadbench.search.leaderboard import INCLUDE_SLOW_COMMAND, slow_targets
 from broadbench.search.robustness import load_sweeps
 from broadbench.search.summary import N_BOOTSTRAP
 
@@ -65,7 +66,7 @@ def _display_label(algorithm: str, variant: str) -> str:
     from broadbench.algorithms import get
 
     try:
-        single = len(get(algorithm).variants) == 1
+        single = len(get(algorithm, load=False).variants) == 1
     except SelectionError:  # not installed here
         single = variant in ("default", "")
     return algorithm if single else f"{algorithm}@{variant}"
@@ -162,6 +163,7 @@ def build_report_from_results(
     formats: tuple[str, ...] = FORMATS,
     seed: int = 0,
     n_bootstrap: int = N_BOOTSTRAP,
+    not_run: Sequence[str] = (),
     robustness=None,
 ) -> Report:
     """Writes figures (``figures/``), tables (``tables/``) and ``report.html`` for these results;
@@ -190,6 +192,11 @@ def build_report_from_results(
     n, total = common_trial_count(results)
     note = trials_note(n, total)
     report = Report(out, out / "report.html", [r.label for r in results], n, total)
+    if not_run:
+        report.skipped.append(
+            f"Not run: {', '.join(not_run)} (slow pure-Python adapters, ~100× slower than the rest); "
+            f"`{INCLUDE_SLOW_COMMAND}` adds them."
+        )
     blocks: list[FigureBlock] = []
 
     def add(key: str, title: str, caption: str, fig: Figure) -> None:
@@ -381,11 +388,14 @@ def build_report(
             )
         store = ResultsStore(path)
     results = load_results(store, algorithms, seed=seed, n_bootstrap=n_bootstrap)
+    stored = {r.algorithm for r in results}
+    not_run = [] if algorithms else [name for name in slow_targets() if name not in stored]
     sweeps = load_sweeps(store, {(r.algorithm, r.variant): r.tagp_params for r in results})
     return build_report_from_results(
         results,
         out_dir,
         data=data,
+        not_run=not_run,
         trial_hashes=_trial_hashes(store, results),
         command=command,
         source=str(store.path),
