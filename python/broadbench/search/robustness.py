@@ -318,7 +318,7 @@ def robustness(
     store: ResultsStore | None = None,
     jobs: int = 1,
     scheduler: str | None = None,
-    progress: bool = False,
+    progress: Any = None,
     groups=(),
     n_trials_total: int | None = None,
 ) -> RobustnessResult:
