@@ -21,6 +21,7 @@ from broadbench.cli import (
     rank_cmd,
     report_cmd,
     results_cmd,
+    robustness_cmd,
     search_cmd,
 )
 from broadbench.cli.options import error_line
@@ -71,6 +72,7 @@ results_cmd.register(app)
 compare_cmd.register(app)
 rank_cmd.register(app)
 report_cmd.register(app)
+robustness_cmd.register(app)
 quality_cmd.register()
 app.add_typer(prep_cmd.app, name="prep")
 

@@ -133,7 +133,7 @@ def run_grid(
     progress: Progress | None = None,
     groups: Sequence[Group] = (),
     n_trials_total: int | None = None,
-    pool: WorkerPool | None = None,
+    pool: WorkerPool | ThreadPool | None = None,
     timeout_s: float | None = None,
 ) -> RunResult:
     """Every setting of ``grid`` on every trial, computing only what ``store`` lacks.

@@ -12,21 +12,24 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from broadbench import __version__, trials_note
-from broadbench.atomic import atomic_dir
+from broadbench.atomic import atomic_dir, atomic_write
 from broadbench.errors import BroadbenchError, DataError, SelectionError
 from broadbench.reports import figures as F
 from broadbench.reports import ranking
 from broadbench.reports.html import FigureBlock, TrialErrors, render_html
 from broadbench.reports.results import AlgorithmResult, common_trial_count
+from broadbench.reports.robustness import robustness_section
 from broadbench.reports.style import Palette, figure_style
 from broadbench.reports.tables import Table, group_table, leaderboard_table, trial_table
 from broadbench.search.leaderboard import INCLUDE_SLOW_COMMAND, parse_target, slow_targets
+from broadbench.search.robustness import load_sweeps
 from broadbench.search.summary import N_BOOTSTRAP, format_setting
 
 FORMATS = ("pdf", "svg", "png")
@@ -128,6 +131,17 @@ def _dataset_stats(data, trial_names: list[str]) -> tuple[list, int]:
     return [trial_stats(ds.load(n)) for n in trial_names if n in present], ds.n_total
 
 
+def write_tables(tables: list[Table], folder: Path) -> dict[str, list[Path]]:
+    """Each table as Markdown, CSV and LaTeX in ``folder`` (atomically); stem → the paths written."""
+    out: dict[str, list[Path]] = {}
+    for t in tables:
+        for suffix, render in TABLE_FORMATS.items():
+            text = render(t)
+            path = atomic_write(folder / f"{t.stem}.{suffix}", partial(Path.write_text, data=text, encoding="utf-8"))
+            out.setdefault(t.stem, []).append(path)
+    return out
+
+
 def _save(fig: Figure, out: Path, stem: str, formats: tuple[str, ...]) -> tuple[list[Path], bytes]:
     paths = []
     with figure_style():
@@ -213,9 +227,11 @@ def build_report_from_results(
     seed: int = 0,
     n_bootstrap: int = N_BOOTSTRAP,
     not_run: Sequence[str] = (),
+    robustness=None,
 ) -> Report:
     """Writes figures (``figures/``), tables (``tables/``) and ``report.html`` for these results;
-    ``seed``/``n_bootstrap`` draw the rank distribution from the same resamples as the TAGP CI."""
+    ``seed``/``n_bootstrap`` draw the rank distribution from the same resamples as the TAGP CI;
+    ``robustness`` (a :class:`~broadbench.search.robustness.RobustnessResult`) adds its section."""
     if not results:
         raise SelectionError("no results to report", hint="run `broadbench search ALGO` first")
     bad = [f for f in formats if f not in FORMATS]
@@ -381,12 +397,8 @@ def build_report_from_results(
             tables.append(ranking.rank_table(study.six_d, total, "Ranking statistics of the 6D variants (inclination)"))
         if study.groups:
             tables.append(ranking.group_rank_table(study))
-    for t in tables:
-        report.tables[t.stem] = []
-        for suffix, render in TABLE_FORMATS.items():
-            path = tab_dir / f"{t.stem}.{suffix}"
-            path.write_text(render(t), encoding="utf-8")
-            report.tables[t.stem].append(path)
+    report.tables.update(write_tables(tables, tab_dir))
+    sections = [robustness_section(robustness, report, palette, formats)] if robustness is not None else []
     provenance = [
         ("broadbench", __version__),
         ("created", datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")),
@@ -414,6 +426,7 @@ def build_report_from_results(
             skipped=[s for s in report.skipped if s != trial_errors_note],  # shown in its own section
             trial_errors=trial_errors,
             trial_errors_note=trial_errors_note,
+            sections=sections,
         ),
         encoding="utf-8",
     )
@@ -446,6 +459,7 @@ def build_report(
     results = load_results(store, algorithms, seed=seed, n_bootstrap=n_bootstrap)
     stored = {r.algorithm for r in results}
     not_run = [] if algorithms else [name for name in slow_targets() if name not in stored]
+    sweeps = load_sweeps(store, {(r.algorithm, r.variant): r.tagp_params for r in results})
     # Built beside out_dir and swapped in whole: a run killed or failing half-way leaves the last report as it was.
     with atomic_dir(out_dir, marker="report.html", what="report") as tmp:
         report = build_report_from_results(
@@ -459,5 +473,6 @@ def build_report(
             formats=formats,
             seed=seed,
             n_bootstrap=n_bootstrap,
+            robustness=sweeps,
         )
     return report.moved_to(Path(out_dir))

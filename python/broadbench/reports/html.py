@@ -60,6 +60,17 @@ class TrialErrors:
         return "errors-" + re.sub(r"[^A-Za-z0-9_-]+", "-", self.label)
 
 
+@dataclass(frozen=True)
+class Section:
+    """A section of its own after the figures (e.g. Robustness): a heading, a paragraph, tables, figures."""
+
+    key: str
+    title: str
+    text: str
+    tables: list[Table]
+    figures: list[FigureBlock]
+
+
 def _short(title: str) -> str:
     """``Figure 8 — madgwick: mean RMSE …`` → ``Figure 8 — madgwick``; ``Figure 9 — errors …`` → ``Figure 9``."""
     return title.split(":")[0] if ":" in title else title.split(" — ")[0]
@@ -91,6 +102,7 @@ def render_html(
     skipped: list[str],
     trial_errors: Sequence[TrialErrors] = (),
     trial_errors_note: str = "",
+    sections: Sequence[Section] = (),
 ) -> str:
     esc = html.escape
     parts = [
@@ -110,8 +122,9 @@ def render_html(
         f'<p class="caveat">{esc(caveat)}</p>',
         '<nav><a href="#leaderboard">Leaderboard</a> · '
         + " · ".join(f'<a href="#{esc(f.key)}">{esc(_short(f.title))}</a>' for f in figures)
-        + ' · <a href="#per-trial">Per-trial errors</a> · <a href="#tables">Tables</a>'
-        + ' · <a href="#provenance">Provenance</a></nav>',
+        + ' · <a href="#per-trial">Per-trial errors</a>'
+        + "".join(f' · <a href="#{esc(x.key)}">{esc(x.title)}</a>' for x in sections)
+        + ' · <a href="#tables">Tables</a> · <a href="#provenance">Provenance</a></nav>',
         '<h2 id="leaderboard">Leaderboard</h2>',
         '<div class="scroll">'
         + leaderboard.to_html({(e.algorithm, e.variant): f"#{e.anchor}" for e in trial_errors})
@@ -132,6 +145,11 @@ def render_html(
         )
         parts += [_figure(f) for f in e.figures]
         parts.append("</details>")
+    for x in sections:
+        parts.append(f'<h2 id="{esc(x.key)}">{esc(x.title)}</h2>')
+        parts.append(f"<p>{esc(x.text)}</p>")
+        parts += [f'<div class="scroll">{t.to_html()}</div>' for t in x.tables]
+        parts += [_figure(f) for f in x.figures]
     parts.append('<h2 id="tables">Tables</h2>')
     for k, t in enumerate(tables):
         # The first (per group) open; the long per-trial table folded.

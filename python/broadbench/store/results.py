@@ -77,6 +77,10 @@ _INSERT_BLOCK = (
     " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
 )
 
+_CLEAN = "instr(trial, '~') = 0"
+"""Rows of clean trials: a perturbed trial's name carries ``~`` (:data:`broadbench.perturb.SEP`); its
+rows are robustness results (:mod:`broadbench.robustness`), never part of an algorithm's clean grid."""
+
 
 def canonical_params(values: dict[str, float]) -> str:
     """The store key of a setting: sorted names, floats in their shortest round-trip form."""
@@ -464,7 +468,7 @@ class ResultsStore:
         if trials is None:
             newest = db.execute(
                 "SELECT trial, file_hash FROM results WHERE algorithm=? AND variant=? AND version=? "
-                "GROUP BY trial, file_hash ORDER BY MAX(created_at)",
+                f"AND {_CLEAN} GROUP BY trial, file_hash ORDER BY MAX(created_at)",
                 (algorithm, variant, version),
             ).fetchall()
             hashes = dict(newest)  # later (newer) rows overwrite older hashes of the same trial
@@ -472,7 +476,7 @@ class ResultsStore:
         keys = sorted({(t.name, t.file_hash) for t in trials})
         rows = (
             db.execute(
-                "SELECT DISTINCT params FROM results WHERE algorithm=? AND variant=? AND version=? "
+                f"SELECT DISTINCT params FROM results WHERE algorithm=? AND variant=? AND version=? AND {_CLEAN} "
                 f"AND (trial, file_hash) IN (VALUES {','.join(['(?, ?)'] * len(keys))})",
                 (algorithm, variant, version, *(x for k in keys for x in k)),
             ).fetchall()
@@ -502,8 +506,8 @@ class ResultsStore:
             self._conn()
             .execute(
                 "SELECT algorithm, variant, version, COUNT(DISTINCT params), COUNT(DISTINCT trial), COUNT(*), "
-                "SUM(status != 'ok') FROM results GROUP BY algorithm, variant, version "
-                "ORDER BY algorithm, variant, version"
+                f"SUM(status != 'ok') FROM results WHERE {_CLEAN} "
+                "GROUP BY algorithm, variant, version ORDER BY algorithm, variant, version"
             )
             .fetchall()
         )
@@ -525,6 +529,12 @@ class ResultsStore:
             if variant:
                 sql, args = sql + " AND variant = ?", [*args, variant]
         rows = self._conn().execute(sql + " ORDER BY algorithm, variant, version, params, trial", args).fetchall()
+        return [dict(zip(COLUMNS, r, strict=True)) for r in rows]
+
+    def perturbed_rows(self) -> list[dict]:
+        """The flat results table's rows of perturbed trials (robustness sweeps), which :meth:`load`
+        and :meth:`entries` leave out."""
+        rows = self._conn().execute(f"SELECT * FROM results WHERE NOT {_CLEAN}").fetchall()
         return [dict(zip(COLUMNS, r, strict=True)) for r in rows]
 
     def export_csv(self, path: str | os.PathLike, algorithm: str | None = None, variant: str | None = None) -> int:
