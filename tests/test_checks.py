@@ -63,7 +63,7 @@ def test_lengths_and_rate():
     assert checks.same_length({k: v for k, v in arrays.items() if k != "opt_pos"}, "f") == 5
     assert checks.rate(np.array([[100.0]]), "f") == 100.0
     for bad in (0.0, -1.0, np.nan, np.inf):
-        with pytest.raises(DataError, match="expected a positive rate in Hz"):
+        with pytest.raises(DataError, match=r"sampling_rate is .* Hz, outside 1–100000 Hz"):
             checks.rate(bad, "f")
 
 

@@ -22,6 +22,7 @@ FLOORS: list[tuple[str, ...]] = [
     ("broadbench.metrics",),  # the paper's error metrics
     ("broadbench.results",),  # the result model: EvalResult, GridResult, cell statuses
     ("broadbench.data",),  # trials and datasets
+    ("broadbench.perturb",),  # controlled sensor faults: trials in, perturbed trials out
     ("broadbench.quality",),  # data checks
     ("broadbench.prep",),  # building a dataset from raw recordings
     ("broadbench.algorithms",),  # specs, registry, filters, adapters, plugins

@@ -54,7 +54,8 @@ def test_every_figure_and_table_is_written_in_every_format(report):
     for paths in report.tables.values():
         assert sorted(p.suffix for p in paths) == [".csv", ".md", ".tex"]
     # Baselines have no parameter: no Figure 8 for them, and nothing to apologise for either.
-    assert report.skipped == []
+    # Only the slow adapters the store does not hold are named (the dev install has them).
+    assert [s for s in report.skipped if not s.startswith("Not run: ")] == []
     assert report.algorithms == ["madgwick@xio", "mahony@xio", "strapdown", "triad"]  # the store's order
     assert (report.n_trials, report.n_trials_total) == (3, 39)
 

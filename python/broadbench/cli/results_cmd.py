@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from broadbench.cli.options import JsonOpt, VariantOpt
-from broadbench.cli.output import console, print_json, print_table
+from broadbench.cli.output import Wide, console, print_json, print_table
 from broadbench.cli.search_cmd import BootstrapOpt, SeedOpt, StoreOpt, print_search
 from broadbench.errors import DataError, SelectionError
 from broadbench.search import summary_from_store
@@ -35,7 +35,7 @@ def list_(store: StoreOpt = Path(DEFAULT_STORE), json: JsonOpt = False) -> None:
         return
     print_table(
         f"Results in {store}",
-        ["algorithm", "variant", "dims", "kind", "version", "settings", "trials", "rows", "failed"],
+        ["algorithm", "variant", "dims", "kind", Wide("version"), "settings", "trials", Wide("rows"), "failed"],
         [
             [e.label, e.variant, e.dims, e.kind, e.version, e.n_settings, e.n_trials, e.n_rows, e.n_failed]
             for e in entries

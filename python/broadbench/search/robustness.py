@@ -313,6 +313,7 @@ def robustness(
     progress: Any = None,
     groups=(),
     n_trials_total: int | None = None,
+    timeout_s: float | None = None,
 ) -> RobustnessResult:
     """Every target (``ALGO`` or ``ALGO@VARIANT``) under every sweep, on ``trials`` perturbed with ``seed``.
 
@@ -331,6 +332,7 @@ def robustness(
         "progress": progress,
         "groups": list(groups),
         "n_trials_total": total,
+        "timeout_s": timeout_s,
     }
     pairs = []
     for target in targets:
