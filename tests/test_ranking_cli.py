@@ -115,3 +115,24 @@ def test_group_heat_map_marks_small_groups():
     ax = plot_group_ranks(Figure().add_subplot(), study)
     labels = [t.get_text() for t in ax.get_yticklabels()]
     assert labels == ["big (8)", "small (2) †"]
+
+
+def test_leaderboard_shows_each_rank_interval_and_the_ties_with_the_leader(small, tmp_path, capsys):
+    db = tmp_path / "lb.sqlite"
+    argv = ["leaderboard", "madgwick@xio", "triad", "strapdown", "--trials", "02,16,32", "--bootstrap", "50"]
+    argv += ["--data", str(small.root), "--store", str(db)]
+    assert run([*argv, "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    study = rank_study(entries_from_store(ResultsStore(db)), n_bootstrap=50)
+    ranking = doc["ranking"]
+    assert set(ranking) == set(study.overall.labels) == {"madgwick@xio", "triad", "strapdown"}
+    for i, label in enumerate(study.overall.labels):
+        assert ranking[label]["rank_interval95"] == pytest.approx(list(study.overall.rank_interval[i]))
+        assert ranking[label]["tied_with_leader"] == (label in study.overall.tied_with_leader())
+    # Three trials cannot make any difference significant: everyone is tied with the leader, and says so.
+    assert all(r["tied_with_leader"] for r in ranking.values())
+    assert run(argv) == 0
+    out = capsys.readouterr().out
+    for r in ranking.values():
+        lo, hi = r["rank_interval95"]
+        assert f"{lo:g}–{hi:g}=" in out  # the interval, marked as tied with the leader

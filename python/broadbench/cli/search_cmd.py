@@ -17,6 +17,7 @@ from broadbench.execution.engine import MAX_JOBS, check_jobs, check_scheduler, c
 from broadbench.metrics import METRICS, Metric
 from broadbench.search import SearchSummary, format_setting, search
 from broadbench.search.leaderboard import INCLUDE_SLOW_COMMAND, Leaderboard, leaderboard
+from broadbench.search.ranking import RankStudy, rank_leaderboard
 from broadbench.search.summary import N_BOOTSTRAP
 from broadbench.store import DEFAULT_STORE, ResultsStore
 
@@ -191,10 +192,11 @@ def leaderboard_(
         n_bootstrap=bootstrap,
         **options,
     )
+    study = rank_leaderboard(board, options["store"], selected, n_bootstrap=bootstrap, seed=seed)
     if json:
-        print_json(board.to_json())
+        print_json({**board.to_json(), "ranking": _rank_columns(study)})
         return
-    print_leaderboard(board)
+    print_leaderboard(board, study)
 
 
 def _label(s: SearchSummary) -> str:
@@ -322,14 +324,42 @@ def _group_cell(g: dict, s: SearchSummary) -> str:
     return text + " incl." if s.six_d else text
 
 
-def print_leaderboard(board: Leaderboard) -> None:
+def _rank_columns(study: RankStudy) -> dict[str, dict]:
+    """Label → mean rank, bootstrap 95 % rank interval and whether it is statistically tied with the
+    leader of its ranking (6D entries are ranked among themselves, on the inclination)."""
+    out = {}
+    for r in (study.overall, study.six_d):
+        if r is None:
+            continue
+        tied = r.tied_with_leader()
+        for i, label in enumerate(r.labels):
+            interval = None if r.rank_interval is None else [float(v) for v in r.rank_interval[i]]
+            out[label] = {
+                "mean_rank": float(r.mean_rank[i]),
+                "rank_interval95": interval,
+                "tied_with_leader": label in tied,
+            }
+    return out
+
+
+def print_leaderboard(board: Leaderboard, study: RankStudy | None = None) -> None:
     ranked = board.ranked
     if not ranked:
         console.print("no algorithms")
         return
+    ranks = _rank_columns(study) if study is not None else {}
+
+    def rank_cell(s: SearchSummary) -> str:
+        r = ranks.get(s.label)
+        if r is None or r["rank_interval95"] is None:
+            return "—"
+        lo, hi = r["rank_interval95"]
+        return f"{lo:g}–{hi:g}{'=' if r['tied_with_leader'] else ''}"
+
     cols = [
         "#",
         "algorithm",
+        "rank 95%",
         "TAGP total",
         "TAGP head.",
         "TAGP incl.",
@@ -352,6 +382,7 @@ def print_leaderboard(board: Leaderboard) -> None:
             [
                 k,
                 _label(s),
+                rank_cell(s),
                 *tagp,
                 float("nan") if six_d else _nan(s.itop["total_rmse_deg"]),
                 f"{_nan(s.cv['loto_total_rmse_deg']):.3f}{tag}",
@@ -370,7 +401,9 @@ def print_leaderboard(board: Leaderboard) -> None:
         rows,
         caption=f"mean over {trials_note(first.n_trials, first.n_trials_total)}; TAGP setting: the best of every "
         "setting stored for the algorithm version on these trials (settings: how many, and this call's search); "
-        "failed = setting×trial cells that failed and are left out; * 6D: only inclination is meaningful",
+        "failed = setting×trial cells that failed and are left out; * 6D: only inclination is meaningful; "
+        "rank 95%: bootstrap interval of the rank over trials (settings re-tuned), '=': not significantly "
+        "different from the leader (Wilcoxon, Holm, α = 0.05; `broadbench rank` for the statistics)",
     )
     # One column per algorithm: a compact table keeps the best few (the others with --wide).
     shown = ranked if is_wide() else ranked[:GROUP_COLUMNS]

@@ -398,7 +398,7 @@ def rank_study(
     overall = _ranking(main, names, metric, at, alpha, weights) if main else None
     six_d = _ranking(six, names, Metric.INCLINATION, at, alpha, weights) if six else None
     trial_groups = entries[0].grid.trial_groups
-    group_list = group_names or sorted({g for gs in trial_groups.values() for g in gs})
+    group_list = group_names if group_names is not None else sorted({g for gs in trial_groups.values() for g in gs})
     by_group, sizes = {}, {}
     for g in group_list:
         members = [n for n in names if g in trial_groups.get(n, ())]
@@ -409,7 +409,7 @@ def rank_study(
     return RankStudy(overall, six_d, by_group, sizes, excluded, n_trials_total)
 
 
-def entries_from_store(store, targets: list[str] | None = None) -> list[RankEntry]:
+def entries_from_store(store, targets: list[str] | None = None, trials: list | None = None) -> list[RankEntry]:
     """Each ``ALGO`` / ``ALGO@VARIANT`` (default: all the store holds) over the settings its TAGP is taken
     over (:func:`~broadbench.search.tagp_setting`: every setting stored on all its stored trials), named and
     6D-flagged by the metadata stored with it — the setting and label every other verb uses."""
@@ -427,8 +427,23 @@ def entries_from_store(store, targets: list[str] | None = None) -> list[RankEntr
             )
     entries = []
     for name, variant in wanted:
-        choice = tagp_setting(store, name, variant, search_missing=False, n_bootstrap=0)
+        choice = tagp_setting(store, name, variant, trials, search_missing=False, n_bootstrap=0)
         entries.append(RankEntry(choice.summary.label, choice.grid, choice.summary.six_d))
     if len({e.label for e in entries}) < len(entries):
         raise SelectionError("an algorithm is named twice", hint="name each ALGO@VARIANT once")
     return entries
+
+
+def rank_leaderboard(board, store, trials: list, *, n_bootstrap: int = N_BOOTSTRAP, seed: int = 0) -> RankStudy:
+    """The ranking statistics of a leaderboard's entries on its trials (the leaderboard's rank interval and
+    "tied with the leader"), from what the leaderboard stored; the same resamples as its TAGP CIs."""
+    targets = [f"{s.algorithm}@{s.variant}" for s in board.summaries]
+    entries = entries_from_store(store, targets, trials) if targets else []
+    return rank_study(
+        entries,
+        [t.name for t in trials],
+        n_bootstrap=n_bootstrap,
+        seed=seed,
+        group_names=[],
+        n_trials_total=board.summaries[0].n_trials_total if board.summaries else N_TRIALS_TOTAL,
+    )
