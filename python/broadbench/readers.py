@@ -7,6 +7,7 @@ named arrays; each caller checks the arrays it takes with :mod:`broadbench.check
 from __future__ import annotations
 
 import csv
+import threading
 import zipfile
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -15,6 +16,11 @@ from pathlib import Path
 import numpy as np
 
 from broadbench.errors import DataError
+
+NPY_LOCK = threading.Lock()
+"""Held while reading .npy/.npz arrays: numpy parses every header with ast.literal_eval, and CPython
+3.11's AST recursion counter is not thread-safe ("SystemError: AST constructor recursion depth mismatch"
+when two loader threads parse at once). The reads are plain copies, so little parallelism is lost."""
 
 FORMATS = {"hdf5": (".hdf5", ".h5"), "mat": (".mat",), "npz": (".npz",)}
 _NAMES = {"hdf5": "HDF5", "mat": "MAT v5", "npz": "NPZ"}
@@ -99,7 +105,7 @@ def read_arrays(
                 ) from None
             arrays = {k: v for k, v in mat.items() if not k.startswith("__") and (wanted is None or k in wanted)}
             return ArrayFile(path, fmt, arrays)
-        with np.load(path, allow_pickle=False) as z:
+        with NPY_LOCK, np.load(path, allow_pickle=False) as z:
             return ArrayFile(path, fmt, {k: z[k] for k in z.files if wanted is None or k in wanted})
     except DataError:
         raise

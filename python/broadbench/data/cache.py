@@ -21,6 +21,8 @@ from pathlib import Path
 import numpy as np
 import platformdirs
 
+from broadbench.readers import NPY_LOCK
+
 ENV_VAR = "BROADBENCH_CACHE"
 _FORMAT = "1"  # bump when the layout of an entry changes
 
@@ -65,7 +67,7 @@ def load(path: Path) -> tuple[dict[str, np.ndarray], float, str, str] | None:
     if entry is None or not entry.is_file():
         return None
     try:
-        with np.load(entry, allow_pickle=False) as f:
+        with NPY_LOCK, np.load(entry, allow_pickle=False) as f:
             arrays = {k: f[k] for k in f.files if not k.startswith("_")}
             return arrays, float(f["_rate"]), str(f["_info"]), str(f["_sha256"])
     except (OSError, ValueError, KeyError, zipfile.BadZipFile):
