@@ -16,6 +16,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from broadbench.data import Dataset
 
@@ -23,6 +24,12 @@ SMALL_DIR = Path(__file__).parent / "data" / "broad"
 FULL_FIXTURES = {"dataset", "data_dir", "trial02"}
 _FULL: dict[str, Path | None] = {"dir": None}
 SKIP_REASON = "needs the full BROAD dataset: set BROADBENCH_DATA to a BROAD folder"
+
+
+# The same examples on every run: a property that fails in CI fails again on the developer's machine, and a
+# run cannot turn red by drawing a new case (longer hunts: BB_EXAMPLES, or a profile of your own).
+settings.register_profile("broadbench", derandomize=True)
+settings.load_profile("broadbench")
 
 
 def pytest_configure(config):

@@ -132,8 +132,8 @@ def test_label_permutation_permutes_output():
     assert a["algorithms"] == b["algorithms"]
     assert a["friedman"] == pytest.approx(b["friedman"])
     assert sorted(map(sorted, a["groups"])) == sorted(map(sorted, b["groups"]))
-    key = lambda p: (frozenset((p["a"], p["b"])), p["p_holm"])  # noqa: E731 — a sort key, read once
-    assert sorted(map(key, a["pairs"]), key=str) == sorted(map(key, b["pairs"]), key=str)
+    key = lambda p: (tuple(sorted((p["a"], p["b"]))), p["p_holm"])  # noqa: E731 — a sort key, read once
+    assert sorted(map(key, a["pairs"])) == sorted(map(key, b["pairs"]))
 
 
 def test_groups_are_maximal_runs():
