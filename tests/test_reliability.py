@@ -10,6 +10,7 @@ import os
 import shutil
 import signal
 import sqlite3
+import struct
 import subprocess
 import sys
 import time
@@ -23,7 +24,7 @@ from broadbench.cli.main import run
 from broadbench.data import Dataset, load_trial
 from broadbench.errors import DataError
 from broadbench.prep.write import TrialRecord, write_dataset
-from broadbench.store import ResultsStore
+from broadbench.store import Cell, ResultsStore
 from conftest import synthetic_fields, write_broad_hdf5
 
 BROADBENCH = str(Path(sys.executable).with_name("broadbench"))
@@ -153,6 +154,84 @@ def test_damaged_store_is_refused_in_one_line(small_store, tmp_path, capsys, how
     assert bad.read_bytes() == before  # refused before anything was written
     with pytest.raises(DataError, match="damaged"):
         ResultsStore(bad, read_only=True).entries()
+
+
+def _ghost_store(path: Path, values: list[float]) -> None:
+    """A store of one algorithm nobody has installed (no registry involved), one setting per value,
+    folded into its main file so byte surgery hits the stored records."""
+    store = ResultsStore(path)
+    store.put(
+        [
+            Cell("ghost", "default", "1", {"k": float(k)}, "trial_07", "h" * 64, (v, 0.5, 0.25), "ok")
+            for k, v in enumerate(values)
+        ]
+    )
+    store.close()
+    with sqlite3.connect(path) as db:
+        db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+
+
+def _flip(path: Path, old: bytes, new: bytes) -> None:
+    data = path.read_bytes()
+    assert data.count(old) == 1, "the value to damage must be stored exactly once"
+    path.write_bytes(data.replace(old, new))
+
+
+@pytest.mark.parametrize("where", ["number", "text", "checksum"])
+def test_a_flipped_byte_inside_a_stored_value_is_found_before_any_number(tmp_path, capsys, where):
+    path = tmp_path / "s.sqlite"
+    values = [1.2345678901234567, 2.5, 3.75]
+    _ghost_store(path, values)
+    assert run(["results", "show", "ghost", "--store", str(path), "--json"]) == 0  # intact: it reads
+    capsys.readouterr()
+    (stored,) = [r for r in ResultsStore(path).rows() if r["params"] == '{"k":0.0}']
+    if where == "number":  # one bit of the mantissa: 1.2345678901234567 reads back as another valid number
+        packed = struct.pack(">d", values[0])
+        _flip(path, packed, packed[:-1] + bytes([packed[-1] ^ 0x01]))
+    elif where == "text":  # still UTF-8, still a valid key in its place: another setting's numbers
+        _flip(path, b'{"k":2.0}', b'{"k":9.0}')
+    else:
+        with sqlite3.connect(path) as db:
+            (checksum,) = db.execute("SELECT checksum FROM results WHERE params = ?", (stored["params"],)).fetchone()
+        packed = struct.pack(">q", checksum)
+        _flip(path, packed, bytes([packed[0] ^ 0x10]) + packed[1:])
+    with sqlite3.connect(path) as db:  # the page check cannot see it: only the row checksum can
+        assert db.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+
+    with pytest.raises(DataError, match=r"1 result row\(s\) fail their checksum, first ghost:default"):
+        ResultsStore(path, read_only=True).load("ghost")
+    with pytest.raises(DataError, match="checksum"):
+        ResultsStore(path, read_only=True).rows()
+    for argv in (
+        ["results", "show", "ghost", "--store", str(path)],
+        ["results", "export", "--csv", str(tmp_path / "out.csv"), "--store", str(path)],
+        ["report", "--store", str(path), "-o", str(tmp_path / "report"), "--formats", "svg", "--bootstrap", "20"],
+    ):
+        err = one_line_error(argv, capsys)
+        assert "damaged" in err and "checksum" in err and "delete" not in err, err
+    assert not (tmp_path / "out.csv").exists() and not (tmp_path / "report").exists()
+
+
+def test_a_schema_2_store_gains_checksums_that_then_guard_its_old_rows(tmp_path):
+    path = tmp_path / "old.sqlite"
+    _ghost_store(path, [1.2345678901234567, 2.5])
+    with sqlite3.connect(path) as db:  # what a version-2 store looked like
+        db.executescript(
+            "ALTER TABLE results DROP COLUMN checksum; UPDATE meta SET value = '2' WHERE key = 'schema_version';"
+        )
+    assert len(ResultsStore(path, read_only=True).rows()) == 2  # read only: read as it is, nothing to verify
+    writable = ResultsStore(path)
+    assert len(writable.rows()) == 2  # opened for writing: migrated
+    writable.close()
+    with sqlite3.connect(path) as db:
+        assert db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "3"
+        assert db.execute("SELECT COUNT(*) FROM results WHERE checksum IS NULL").fetchone()[0] == 0
+        db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    assert [r["total_rmse_deg"] for r in ResultsStore(path, read_only=True).rows()] == [1.2345678901234567, 2.5]
+    packed = struct.pack(">d", 2.5)
+    _flip(path, packed, struct.pack(">d", 2.75))
+    with pytest.raises(DataError, match="checksum"):
+        ResultsStore(path, read_only=True).load("ghost")
 
 
 def test_foreign_sqlite_file_is_left_unchanged(tmp_path, capsys):

@@ -117,7 +117,7 @@ def test_a_version_1_store_opens_and_gains_the_metadata_when_written(tmp_path, d
     assert reopened.load("ghost").settings == [{"g": 2.0, "k": 1.0}]  # parameter names from the rows
     assert summary_from_store(reopened, "ghost", n_bootstrap=5).tagp["params"] == {"g": 2.0, "k": 1.0}
     with sqlite3.connect(path) as db:
-        assert db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "2"
+        assert db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "3"
 
     run_grid(trials, "offset", {"beta": [0.3]}, store=reopened)  # written again: now it describes itself
     info = reopened.algorithm_info("offset", get("offset").version)

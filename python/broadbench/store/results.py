@@ -9,6 +9,7 @@ import os
 import sqlite3
 import time
 import urllib.parse
+import zlib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -23,10 +24,10 @@ from broadbench.results import MISSING, OK, GridResult
 from broadbench.store.meta import AlgorithmInfo, inferred
 
 DEFAULT_STORE = "broadbench-results.sqlite"
-SCHEMA_VERSION = "2"
-"""2 added the ``algorithms`` (metadata per version) and ``runs`` tables; a version-1 store gains them
-on open and keeps every row."""
-_MIGRATES_FROM = ("1",)
+SCHEMA_VERSION = "3"
+"""2 added the ``algorithms`` (metadata per version) and ``runs`` tables, 3 a checksum per result row.
+An older store opened for writing gains them and keeps every row (its rows get their checksums then)."""
+_MIGRATES_FROM = ("1", "2")
 BUSY_TIMEOUT_S = 120.0
 COLUMNS = (
     "algorithm",
@@ -50,6 +51,7 @@ CREATE TABLE IF NOT EXISTS results (
     trial TEXT NOT NULL, file_hash TEXT NOT NULL,
     total_rmse_deg REAL, heading_rmse_deg REAL, inclination_rmse_deg REAL,
     status TEXT NOT NULL, reason TEXT NOT NULL DEFAULT '', runtime_s REAL, created_at REAL NOT NULL,
+    checksum INTEGER,
     PRIMARY KEY (algorithm, variant, version, params, trial, file_hash)
 ) WITHOUT ROWID;
 CREATE TABLE IF NOT EXISTS trials (
@@ -73,8 +75,11 @@ CREATE TABLE IF NOT EXISTS runs (
 # put_block's column order: the runtime (4th value column) goes before the status.
 _INSERT_BLOCK = (
     "INSERT OR REPLACE INTO results (algorithm, variant, version, params, trial, file_hash, total_rmse_deg,"
-    " heading_rmse_deg, inclination_rmse_deg, runtime_s, status, reason, created_at)"
-    " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
+    " heading_rmse_deg, inclination_rmse_deg, runtime_s, status, reason, created_at, checksum)"
+    " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
+)
+_INSERT = (
+    f"INSERT OR REPLACE INTO results ({', '.join(COLUMNS)}, checksum) VALUES ({','.join('?' * (len(COLUMNS) + 1))})"
 )
 
 _CLEAN = "instr(trial, '~') = 0"
@@ -148,6 +153,7 @@ class ResultsStore:
         """Opened without ever writing (the file may sit on a read-only medium); writes then fail."""
         self._db: sqlite3.Connection | None = None
         self._pid: int | None = None
+        self._checksums = True  # set on open: False for a store older than schema 3 read without migrating
 
     def __repr__(self) -> str:
         return f"ResultsStore({str(self.path)!r})"
@@ -184,11 +190,12 @@ class ResultsStore:
             ) from None
         except (sqlite3.DatabaseError, _Damaged) as e:
             text = " ".join(str(e).split())[:200]
-            damaged = isinstance(e, _Damaged) or "malformed" in text
+            if isinstance(e, _Damaged) or "malformed" in text:
+                raise _damaged(where, text) from None
             raise DataError(
-                f"results store is damaged ({text})" if damaged else f"not a broadbench results store ({text})",
+                f"not a broadbench results store ({text})",
                 where=where,
-                hint="nothing was read from it or written to it; restore a backup or give another --store PATH",
+                hint="nothing was read from it or written to it; give another --store PATH",
             ) from None
         if tables and not {"results", "meta"} <= tables:
             raise DataError(
@@ -208,6 +215,8 @@ class ResultsStore:
                     for statement in filter(str.strip, _SCHEMA.split(";")):
                         db.execute(statement)
                     db.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)", (SCHEMA_VERSION,))
+                    if not _has_checksums(db):
+                        _add_checksums(db)
                     # The new tables were created above: an older store is now this version.
                     db.execute(
                         f"UPDATE meta SET value = ? WHERE key = 'schema_version' AND value IN "
@@ -222,6 +231,7 @@ class ResultsStore:
                 hint="give a writable --store PATH (results list/show and report only read it)",
             ) from None
         version = row[0] if row else None
+        self._checksums = _has_checksums(db)  # read only, a store older than schema 3 has none to verify
         # Read only, an older store is read as it is (its missing tables read as empty).
         if version != SCHEMA_VERSION and not (self.read_only and version in _MIGRATES_FROM):
             raise DataError(
@@ -271,9 +281,10 @@ class ResultsStore:
             for c in cells
         ]
         if rows:
+            sums = _row_checksums(list(zip(*rows, strict=True))).tolist()
             db = self._conn()
             with _transaction(db):
-                db.executemany(f"INSERT OR REPLACE INTO results VALUES ({','.join('?' * len(COLUMNS))})", rows)
+                db.executemany(_INSERT, [(*r, c) for r, c in zip(rows, sums, strict=True)])
         return len(rows)
 
     def put_block(
@@ -302,17 +313,37 @@ class ResultsStore:
         by_trial = sorted(range(n_t), key=lambda j: tuple(trials[j]))
         cells = [i * n_t + j for i in by_key for j in by_trial]
         now = time.time()
+        params = [keys[c // n_t] for c in cells]
+        names, hashes = [trials[c % n_t][0] for c in cells], [trials[c % n_t][1] for c in cells]
+        statuses, reasons = [status[c] for c in cells], [reason[c] for c in cells]
+        numbers = values[cells]
+        sums = _row_checksums(
+            [
+                algorithm,
+                variant,
+                version,
+                params,
+                names,
+                hashes,
+                *numbers[:, :3].T,
+                statuses,
+                reasons,
+                numbers[:, 3],
+                now,
+            ]
+        )
         rows = zip(
             itertools.repeat(algorithm),
             itertools.repeat(variant),
             itertools.repeat(version),
-            (keys[c // n_t] for c in cells),
-            (trials[c % n_t][0] for c in cells),
-            (trials[c % n_t][1] for c in cells),
-            *values[cells].T.tolist(),
-            (status[c] for c in cells),
-            (reason[c] for c in cells),
+            params,
+            names,
+            hashes,
+            *numbers.T.tolist(),
+            statuses,
+            reasons,
             itertools.repeat(now),
+            sums.tolist(),
         )
         if cells:
             db = self._conn()
@@ -416,7 +447,8 @@ class ResultsStore:
     ) -> GridResult:
         """The stored cells of exactly these settings x trials (keyed by each trial's file hash);
         absent cells have status ``missing``."""
-        index = {canonical_params(s): i for i, s in enumerate(settings)}
+        keys_in_order = [canonical_params(s) for s in settings]
+        index = {k: i for i, k in enumerate(keys_in_order)}
         columns = {(t.name, t.file_hash): j for j, t in enumerate(trials)}
         rmse = np.full((len(settings), len(trials), 3), np.nan)
         status = np.full((len(settings), len(trials)), MISSING, dtype=object)
@@ -434,8 +466,18 @@ class ResultsStore:
             # Whole columns at once (a grid has ~10⁵ rows); None (NULL) becomes NaN.
             ii, jj = np.array([h[0] for h in hits]), np.array([h[1] for h in hits])
             values = np.array([h[2][3:7] for h in hits], dtype=float)
+            statuses = [h[2][7] for h in hits]
+            if self._checksums:  # the rows used, each key and trial summed once rather than per row
+                texts = [
+                    _text_sums(keys_in_order)[ii],
+                    _text_sums([t.name for t in trials])[jj],
+                    _text_sums([t.file_hash for t in trials])[jj],
+                ]
+                numbers, reasons_read = [*values[:, :3].T], [h[2][8] for h in hits]
+                row_columns = [algorithm, variant, version, *texts, *numbers, statuses, reasons_read, values[:, 3]]
+                _check_rows(str(self.path), [*row_columns, [h[2][9] for h in hits]], [h[2][10] for h in hits])
             rmse[ii, jj], runtime[ii, jj] = values[:, :3], values[:, 3]
-            status[ii, jj] = np.array([h[2][7] for h in hits], dtype=object)
+            status[ii, jj] = np.array(statuses, dtype=object)
             reasons.update(((i, j), row[8]) for i, j, row in hits if row[7] != OK)
         for i, j in zip(*np.nonzero(status == MISSING), strict=True):
             reasons[(int(i), int(j))] = "not evaluated yet"
@@ -523,19 +565,17 @@ class ResultsStore:
 
     def rows(self, algorithm: str | None = None, variant: str | None = None) -> list[dict]:
         """The flat results table, optionally for one algorithm (and variant)."""
-        sql, args = "SELECT * FROM results", []
+        sql, args = "", []
         if algorithm:
-            sql, args = sql + " WHERE algorithm = ?", [algorithm]
+            sql, args = "WHERE algorithm = ?", [algorithm]
             if variant:
                 sql, args = sql + " AND variant = ?", [*args, variant]
-        rows = self._conn().execute(sql + " ORDER BY algorithm, variant, version, params, trial", args).fetchall()
-        return [dict(zip(COLUMNS, r, strict=True)) for r in rows]
+        return self._flat_rows(sql + " ORDER BY algorithm, variant, version, params, trial", args)
 
     def perturbed_rows(self) -> list[dict]:
         """The flat results table's rows of perturbed trials (robustness sweeps), which :meth:`load`
         and :meth:`entries` leave out."""
-        rows = self._conn().execute(f"SELECT * FROM results WHERE NOT {_CLEAN}").fetchall()
-        return [dict(zip(COLUMNS, r, strict=True)) for r in rows]
+        return self._flat_rows(f"WHERE NOT {_CLEAN}")
 
     def export_csv(self, path: str | os.PathLike, algorithm: str | None = None, variant: str | None = None) -> int:
         rows = self.rows(algorithm, variant)
@@ -567,18 +607,40 @@ class ResultsStore:
         query = "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = ?"
         return self._conn().execute(query, (name,)).fetchone() is not None
 
-    def _select(self, algorithm: str, variant: str, version: str, trial_names: list[str], params: list[str] | None):
+    def _select(
+        self, algorithm: str, variant: str, version: str, trial_names: list[str], params: list[str] | None
+    ) -> list[tuple]:
         # Only the columns lookup uses, runtime next to the RMSE: fewer objects per row of a big grid.
+        self._conn()  # opened first: it tells whether the rows have checksums
         sql = (
             "SELECT params, trial, file_hash, total_rmse_deg, heading_rmse_deg, inclination_rmse_deg, runtime_s, "
-            "status, reason FROM results WHERE algorithm=? AND variant=? AND version=? "
-            f"AND trial IN ({','.join('?' * len(trial_names))})"
+            f"status, reason, created_at, {'checksum' if self._checksums else 'NULL'} FROM results "
+            f"WHERE algorithm=? AND variant=? AND version=? AND trial IN ({','.join('?' * len(trial_names))})"
         )
         args = [algorithm, variant, version, *trial_names]
         if params is not None:
             sql += f" AND params IN ({','.join('?' * len(params))})"
             args += params
-        return self._conn().execute(sql, args)
+        return self._fetch(sql, args)
+
+    def _fetch(self, sql: str, args: Sequence = ()) -> list[tuple]:
+        db = self._conn()  # opened first: its own errors keep their own messages
+        try:
+            return db.execute(sql, args).fetchall()
+        except sqlite3.OperationalError as e:
+            if "decode" not in str(e):  # a flipped byte in a text column: no longer UTF-8
+                raise
+            raise _damaged(str(self.path), f"unreadable text in a result row: {e}") from None
+
+    def _flat_rows(self, where: str = "", args: Sequence = ()) -> list[dict]:
+        """Rows of the flat results table (all columns), each verified against its checksum."""
+        self._conn()  # opened first: it tells whether the rows have checksums
+        checksum = "checksum" if self._checksums else "NULL"
+        rows = self._fetch(f"SELECT {', '.join(COLUMNS)}, {checksum} FROM results {where}", args)
+        if self._checksums and rows:
+            c = list(zip(*rows, strict=True))
+            _check_rows(str(self.path), c[: len(COLUMNS)], c[len(COLUMNS)])
+        return [dict(zip(COLUMNS, r[: len(COLUMNS)], strict=True)) for r in rows]
 
     def _resolve(self, algorithm: str, variant: str | None, version: str | None) -> tuple[str, str]:
         db = self._conn()
@@ -629,6 +691,88 @@ class ResultsStore:
                 hint="stored versions: " + ", ".join(versions),
             )
         return variant, version
+
+
+# -- row checksums -----------------------------------------------------------------------------------
+# SQLite's page check (quick_check on open) finds broken pages and b-trees, not a flipped byte inside a
+# stored value: every result row carries a checksum of all its columns, verified whenever rows are read.
+_TEXT = frozenset(c for c in COLUMNS if not c.endswith(("_deg", "_s", "_at")))
+_NULL_TEXT = np.uint64(1 << 32)  # outside crc32's range: a NULL where text belongs cannot pass for text
+_MIX = np.uint64(0x9E3779B97F4A7C15)
+
+
+def _text_sums(values) -> np.ndarray:
+    # A grid repeats each key and trial ~10^3 times: one crc32 per distinct text.
+    if isinstance(values, str) or values is None:
+        values = [values]
+    cache: dict = {}
+    sums = [
+        cache[v] if v in cache else cache.setdefault(v, _NULL_TEXT if v is None else zlib.crc32(v.encode()))
+        for v in values
+    ]
+    return np.array(sums, dtype=np.uint64)
+
+
+def _float_bits(values) -> np.ndarray:
+    # NULL reads back as NaN and SQLite may keep an integral REAL as an integer (-0.0 as 0): one bit pattern each.
+    x = np.atleast_1d(np.asarray(values, dtype=float))
+    return (np.where(np.isnan(x), np.nan, x) + 0.0).view(np.uint64)
+
+
+def _row_checksums(columns: Sequence) -> np.ndarray:
+    """One 64-bit checksum per row from its columns in :data:`COLUMNS` order: each a per-row sequence,
+    one value for every row, or for text the :func:`_text_sums` of the column. Each column is folded in
+    by a bijection of the running value, so a row that differs in any one column (crc32 of text, IEEE
+    bits of numbers) always gets another checksum."""
+    h = np.uint64(0x2545F4914F6CDD1D)
+    for name, column in zip(COLUMNS, columns, strict=True):
+        if name not in _TEXT:
+            part = _float_bits(column)
+        elif isinstance(column, np.ndarray) and column.dtype == np.uint64:
+            part = column  # already _text_sums of the column
+        else:
+            part = _text_sums(column)
+        h = (h ^ part) * _MIX
+        h ^= h >> np.uint64(29)
+    return np.atleast_1d(h).view(np.int64)
+
+
+def _check_rows(where: str, columns: Sequence, stored: Sequence) -> None:
+    """Raises the one-line damaged-store error naming the first row whose checksum does not match."""
+    valid = [isinstance(c, int) for c in stored]  # a damaged checksum may read back as NULL, REAL or text
+    got = np.array([c if ok else 0 for c, ok in zip(stored, valid, strict=True)], dtype=np.int64)
+    bad = np.flatnonzero((_row_checksums(columns) != got) | ~np.array(valid, dtype=bool))
+    if bad.size:
+        k = int(bad[0])
+        row = [c[k] if isinstance(c, list | tuple | np.ndarray) else c for c in columns[:5]]
+        raise _damaged(
+            where, f"{bad.size} result row(s) fail their checksum, first {row[0]}:{row[1]} {row[3]} on {row[4]}"
+        )
+
+
+def _has_checksums(db: sqlite3.Connection) -> bool:
+    return any(r[1] == "checksum" for r in db.execute("PRAGMA table_info(results)"))
+
+
+def _add_checksums(db: sqlite3.Connection) -> None:
+    """Schema 2 to 3, inside the open's transaction: the column, and the checksum of every row kept."""
+    db.execute("ALTER TABLE results ADD COLUMN checksum INTEGER")
+    rows = db.execute(f"SELECT {', '.join(COLUMNS)} FROM results").fetchall()
+    if rows:
+        sums = _row_checksums(list(zip(*rows, strict=True))).tolist()
+        db.executemany(
+            "UPDATE results SET checksum = ? WHERE algorithm=? AND variant=? AND version=? AND params=? AND trial=? "
+            "AND file_hash=?",
+            [(c, *r[:6]) for c, r in zip(sums, rows, strict=True)],
+        )
+
+
+def _damaged(where: str, detail: str) -> DataError:
+    return DataError(
+        f"results store is damaged ({detail})",
+        where=where,
+        hint="nothing was read from it or written to it; restore a backup or give another --store PATH",
+    )
 
 
 @dataclass(frozen=True)
