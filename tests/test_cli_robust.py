@@ -30,8 +30,9 @@ N_CROP = 600  # samples per cropped trial: a whole leaderboard on two of them ta
 def _commands(cmd=None, path=()):
     cmd = cmd or typer.main.get_command(app)
     yield path, cmd
-    for name, sub in getattr(cmd, "commands", {}).items():
-        yield from _commands(sub, (*path, name))
+    # Through get_command: the root knows its verbs by name and builds each on first use.
+    for name in cmd.list_commands(None) if hasattr(cmd, "list_commands") else ():
+        yield from _commands(cmd.get_command(None, name), (*path, name))
 
 
 COMMANDS = dict(_commands())

@@ -2,44 +2,103 @@
 
 from __future__ import annotations
 
+import functools
+import importlib
 import os
 import sys
 from typing import Any
 
-import click
 import typer
 from rich.text import Text
+from typer.core import TyperCommand, TyperGroup
 
 from broadbench import __version__
-from broadbench.cli import (
-    algorithms_cmd,
-    compare_cmd,
-    data_cmd,
-    eval_cmd,
-    prep_cmd,
-    quality_cmd,
-    rank_cmd,
-    report_cmd,
-    results_cmd,
-    robustness_cmd,
-    search_cmd,
-)
 from broadbench.cli.options import error_line
 from broadbench.cli.output import err_console, set_wide
 from broadbench.errors import BroadbenchError
 
+VERBS: dict[str, tuple[str, str]] = {
+    "eval": ("eval_cmd", "RMSE (total, heading, inclination) per trial and the mean over trials."),
+    "algorithms": (
+        "algorithms_cmd",
+        "List registered algorithms: variants (6D ones have meaningless heading), parameters, where they run.",
+    ),
+    "search": (
+        "search_cmd",
+        "TAGP and ITOP by parameter search, with groups, cross-validated TAGP and a bootstrap CI.",
+    ),
+    "leaderboard": (
+        "search_cmd",
+        "Every algorithm over its default grid: TAGP, ITOP, CV TAGP and CI, and TAGP per group.",
+    ),
+    "compare": ("compare_cmd", "A against B on the same trials, each at its TAGP setting or at a given setting."),
+    "rank": (
+        "rank_cmd",
+        "Per-trial ranks, Friedman test, Holm-corrected pairwise Wilcoxon tests, groups and rank intervals.",
+    ),
+    "report": (
+        "report_cmd",
+        "Paper figures 4, 8, 9, 10, generalization, tables (Markdown/CSV/LaTeX) and one self-contained report.html.",
+    ),
+    "robustness": (
+        "robustness_cmd",
+        "Each algorithm's TAGP as a sensor fault grows: at its clean TAGP setting and, with --retune, re-tuned.",
+    ),
+    "data": ("quality_cmd", "The BROAD dataset: list, inspect, download and check."),
+    "results": ("results_cmd", "The results store: list, show and export stored evaluations."),
+    "plot": ("report_cmd", "Single figures that need a fresh run (the report only reads the store)."),
+    "prep": ("prep_cmd", "Build your own benchmark: synchronize, align, annotate and write BROAD-format trials."),
+}
+"""Verb → (module of broadbench.cli that registers it, the first paragraph of its help). A verb's module,
+and the library it needs, is imported only when that verb runs or shows its help: `broadbench --version`
+or `search` does not pay for numpy's or scipy's users elsewhere. The root help lists the verbs from here
+(a test checks each line against the verb's own help)."""
+
+
+@functools.cache
+def load_verbs(module: str) -> dict[str, Any]:
+    """The commands ``broadbench.cli.<module>`` registers, built once per process."""
+    app = typer.Typer()
+    importlib.import_module(f"broadbench.cli.{module}").register(app)
+    return dict(typer.main.get_group(app).commands)
+
+
+class _Verbs(TyperGroup):
+    """The root group: every verb is known by name and summary, its module imported on first use."""
+
+    def __init__(self, **attrs: Any) -> None:
+        super().__init__(**attrs)
+        self._listing = False
+        for name, (_, summary) in VERBS.items():
+            self.commands.setdefault(name, TyperCommand(name, help=summary))
+
+    def get_command(self, ctx: Any, cmd_name: str) -> Any:
+        if cmd_name in VERBS and not self._listing:
+            self.commands[cmd_name] = load_verbs(VERBS[cmd_name][0])[cmd_name]
+        return super().get_command(ctx, cmd_name)
+
+    def format_help(self, ctx: Any, formatter: Any) -> None:
+        # The verb list needs only the summaries: no verb module is imported for `broadbench --help`.
+        self._listing = True
+        try:
+            super().format_help(ctx, formatter)
+        finally:
+            self._listing = False
+
+
 app = typer.Typer(
     name="broadbench",
+    cls=_Verbs,
     help="BROAD benchmark for robust inertial orientation estimation.",
     no_args_is_help=True,
     pretty_exceptions_enable=False,
     add_completion=False,
 )
 _state = {"debug": False}
-# Usage errors (unknown command or option, bad value): click's own, and the copy of click that typer ≥ 0.22
-# vendors, whose exceptions derive from typer.TyperException instead.
-_USAGE_ERRORS: tuple[type[Any], ...] = (click.ClickException,) + (
-    (typer.TyperException,) if hasattr(typer, "TyperException") else ()
+# Usage errors (unknown command or option, bad value): click's own, or, from typer 0.22 on, those of the
+# copy of click typer vendors, which derive from typer.TyperException (click itself is then not imported).
+_USAGE_ERRORS: tuple[type[Any], ...] = (
+    (typer.TyperException,) if hasattr(typer, "TyperException") else (importlib.import_module("click").ClickException,)
 )
 
 
@@ -62,19 +121,6 @@ def _root(
 ) -> None:
     _state["debug"] = debug
     set_wide(wide)
-
-
-app.add_typer(data_cmd.app, name="data")
-eval_cmd.register(app)
-algorithms_cmd.register(app)
-search_cmd.register(app)
-results_cmd.register(app)
-compare_cmd.register(app)
-rank_cmd.register(app)
-report_cmd.register(app)
-robustness_cmd.register(app)
-quality_cmd.register()
-app.add_typer(prep_cmd.app, name="prep")
 
 
 def run(argv: list[str] | None = None) -> int:

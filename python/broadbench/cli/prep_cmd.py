@@ -26,6 +26,10 @@ app = typer.Typer(
 OutOpt = Annotated[Path | None, typer.Option("--out", "-o", help="write the result to this file")]
 
 
+def register(app_: typer.Typer) -> None:
+    app_.add_typer(app, name="prep")
+
+
 @app.command("sync")
 def sync_cmd(
     imu: Annotated[

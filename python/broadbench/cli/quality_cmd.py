@@ -18,9 +18,11 @@ TrialsArg = Annotated[
 ]
 
 
-def register() -> None:
+def register(app: typer.Typer) -> None:
+    """``data check`` and ``data stats`` join the ``data`` group, which ``app`` gets."""
     data_cmd.app.command("check")(check)
     data_cmd.app.command("stats")(stats)
+    app.add_typer(data_cmd.app, name="data")
 
 
 def _vec(v) -> str:

@@ -1,0 +1,50 @@
+"""Start-up of the command line: a verb imports what it runs, no more.
+
+Each check runs in a fresh interpreter (an import made by an earlier test would hide one made here).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+import typer
+
+from broadbench.cli.main import VERBS, app
+
+HEAVY = ("numba", "llvmlite", "scipy", "matplotlib", "dask", "distributed", "h5py", "pandas")
+
+
+def _imported_after(argv: list[str]) -> set[str]:
+    """Top-level packages in sys.modules after ``broadbench ARGV`` ran in a new process."""
+    code = (
+        "import contextlib, io, sys\n"
+        "from broadbench.cli.main import run\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        f"    run({argv!r})\n"
+        "print(' '.join(sorted({m.split('.')[0] for m in sys.modules})))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    return set(out.split())
+
+
+@pytest.mark.parametrize("argv", [["--version"], ["--help"]])
+def test_version_and_help_import_no_verb_and_no_numpy(argv):
+    modules = _imported_after(argv)
+    assert "numpy" not in modules
+    assert modules.isdisjoint(HEAVY)
+
+
+def test_a_verbs_help_imports_no_heavy_library():
+    assert _imported_after(["search", "--help"]).isdisjoint(HEAVY)
+
+
+def test_the_root_help_lists_each_verb_with_its_own_summary():
+    root = typer.main.get_command(app)
+    assert root.list_commands(None) == list(VERBS)
+    for name, (_, summary) in VERBS.items():
+        command = root.get_command(None, name)
+        # the real command or group, not the placeholder the root lists
+        assert command.name == name and (command.callback or getattr(command, "commands", None)), name
+        assert (command.help or "").split("\n\n")[0] == summary, name
