@@ -137,11 +137,12 @@ def grid_walls(data_dir: str, quick: bool) -> tuple[list[dict], dict]:
     return rows, walls
 
 
-def _search_cli(exe: str, name: str, data_dir: str) -> tuple[bool, float, float, str]:
-    """One ``broadbench search NAME --variant xio`` on a fresh store: (ok, wall s, CPU s of the
-    process and its threads, stderr tail)."""
+def _search_cli(exe: str, name: str, data_dir: str, store: Path | None = None) -> tuple[bool, float, float, str]:
+    """One ``broadbench search NAME --variant xio`` on ``store`` (default: a fresh one): (ok, wall s, CPU s
+    of the process and its threads, stderr tail)."""
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = [exe, "search", name, "--variant", "xio", "--data", data_dir, "--store", str(Path(tmp) / "s.sqlite")]
+        path = store or Path(tmp) / "s.sqlite"
+        cmd = [exe, "search", name, "--variant", "xio", "--data", data_dir, "--store", str(path)]
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
         proc = subprocess.run([*cmd, "--json"], check=False, capture_output=True, text=True)
@@ -155,7 +156,8 @@ def search_overhead(data_dir: str, quick: bool) -> list[dict]:
     """(b) the paper's grids end to end through ``broadbench search`` (CLI start-up, trial loading,
     store writes, summary) against the fused kernel alone on the same trials, both in this run, best
     of three each. The overhead column is end to end over kernel-only, in wall time and in process CPU
-    time (the CPU ratio holds on a loaded machine, the wall ratio does not)."""
+    time (the CPU ratio holds on a loaded machine, the wall ratio does not). The warm row runs the
+    search again on a store that holds every cell: start-up, trial loading, lookup and summary only."""
     exe = shutil.which("broadbench") or str(Path(sys.executable).parent / "broadbench")
     if not Path(exe).exists():
         return []
@@ -180,6 +182,23 @@ def search_overhead(data_dir: str, quick: bool) -> list[dict]:
                 if ok
                 else f"failed: {runs[-1][3]}",
                 "overhead": f"+{wall_e / wall_k - 1:.0%} wall, +{cpu_e / cpu_k - 1:.0%} CPU" if ok else "",
+            }
+        )
+        if name != "madgwick":
+            continue
+        with tempfile.TemporaryDirectory() as tmp:
+            store = Path(tmp) / "s.sqlite"
+            runs = [_search_cli(exe, name, data_dir, store) for _ in range(4)][1:]  # the first fills the store
+        ok = all(r[0] for r in runs)
+        wall_w, cpu_w = min(r[1] for r in runs), min(r[2] for r in runs)
+        rows.append(
+            {
+                "item": "(b) paper grid, warm",
+                "what": f"broadbench search {name} --variant xio",
+                "mode": "every cell in the store: CLI start-up, trial loading, lookup, summary; best of 3",
+                "value": wall_w if ok else float("nan"),
+                "unit": "s wall",
+                "ratio": f"{cpu_w:.2f} s CPU; fresh end to end {wall_e:.2f} s wall" if ok else f"failed: {runs[-1][3]}",
             }
         )
     return rows
