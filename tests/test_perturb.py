@@ -166,6 +166,18 @@ def test_time_offset_on_a_constant_rate_lags_by_omega_dt():
         np.testing.assert_array_equal(lagged[: int(1.9 * trial.rate)], clean[: int(1.9 * trial.rate)])
 
 
+def test_vqf_rest_bias_estimation_absorbs_a_constant_gyro_bias(trial02):
+    """Issue 17's finding on a real trial: a 1 °/s bias leaves VQF with rest bias estimation where it was,
+    while VQF without it (``9D-no-rest-bias``: restBiasEstEnabled off, motion bias estimation on) degrades.
+    The bias lies near the vertical: motion bias estimation does not observe that component, the
+    magnetometer pulls the heading back only at tauMag, so the error is largest there."""
+    seed = _seed_where(trial02, lambda u: abs(u[2]) > 0.9)
+    biased = replace(perturb.perturb(trial02, "gyro_bias=1", seed), name="biased")
+    for variant, grows in (("9D", False), ("9D-no-motion-bias", False), ("9D-no-rest-bias", True)):
+        rmse = evaluate_grid([trial02, biased], "vqf", [{}], variant).rmse_deg[0, :, 0]
+        assert (rmse[1] - rmse[0] > 0.5) if grows else abs(rmse[1] - rmse[0]) < 0.05, (variant, rmse)
+
+
 def test_hard_iron_and_gyro_bias_have_the_stated_size_and_keep_their_direction_across_levels(trial02):
     a = perturb.perturb(trial02, "mag_hard_iron=20", 4)
     b = perturb.perturb(trial02, "mag_hard_iron=5", 4)

@@ -91,12 +91,26 @@ def standard_suite() -> list[Sweep]:
 
 def suite_targets(names: Sequence[str] | None = None) -> tuple[list[str], list[str]]:
     """The standard suite's algorithms (given ``names``, else every default leaderboard target not
-    marked slow) and those of them re-tuned per level: the built-in Rust filters with parameters."""
+    marked slow, each followed by its :data:`SUITE_VARIANTS`) and those of them re-tuned per level: the
+    built-in Rust filters with parameters."""
     from broadbench.search.leaderboard import default_targets
 
-    targets = list(names) if names else [n for n in default_targets() if not get(n).slow]
+    if names:
+        targets = list(names)
+    else:
+        targets = []
+        for n in default_targets():
+            if not get(n).slow:
+                targets += [n, *(f"{n}@{v}" for v in SUITE_VARIANTS.get(n, ()))]
     rust = [parse_target(t)[0] for t in targets]
     return targets, [n for n in rust if n in STANDARD_RETUNE]
+
+
+SUITE_VARIANTS = {"vqf": ("9D-no-rest-bias",)}
+"""Variants the standard suite runs beside an algorithm's default one. VQF with rest bias estimation
+off (``restBiasEstEnabled=False``, motion bias estimation on) is issue 17's "VQF without rest bias
+estimation" (2.142° clean on trials 02, 05, 10, 24, 29, 33 at vqf's defaults, as ours): beside VQF 9D it
+shows what rest bias estimation does against a gyroscope bias."""
 
 
 STANDARD_RETUNE = {
