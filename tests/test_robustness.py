@@ -107,6 +107,24 @@ def test_a_retune_grid_holding_the_clean_setting_fills_every_cell(dataset, tmp_p
     assert all(np.isfinite(p.rmse.total) for p in c.fixed + c.retuned)
 
 
+def test_each_level_runs_once_and_the_clean_trials_once_for_every_sweep(dataset, monkeypatch):
+    import broadbench.search.robustness as rob
+
+    calls = []
+
+    def spy(trials, algorithm, *args, **kwargs):
+        calls.append((algorithm, tuple(t.name for t in trials)))
+        return run_grid(trials, algorithm, *args, **kwargs)
+
+    monkeypatch.setattr(rob, "run_grid", spy)
+    trials = dataset.trials("2")
+    sweeps = [Sweep("gyro_bias", (1.0,)), Sweep("mag_hard_iron", (20.0,))]
+    r = robustness(trials, ["madgwick@xio"], sweeps, store=ResultsStore(":memory:"))
+    assert len(calls) == len(set(calls)) == 3  # the clean trials, gyro_bias=1, mag_hard_iron=20
+    for c in r.curves:
+        assert [p.level for p in c.fixed] == [0.0, c.sweep.levels[0]] and c.fixed[0] == c.clean
+
+
 def test_the_store_keys_sweeps_by_spec_and_seed_and_resumes(swept):
     trials, store, result = swept
     names = {r["trial"] for r in store.perturbed_rows()}

@@ -369,24 +369,33 @@ def robustness(
         for algo, variant in pairs
         if algo.name in retuned and algo.params
     }
+    # (fixed, re-tuned) point of every target per perturbed spec, the clean one (()) measured once for every sweep.
+    measured: dict[perturb.Spec, dict[tuple[str, str], tuple[Point, Point]]] = {}
     curves = []
     for sweep in sweeps:
         points: dict = {(a.name, v): ([], []) for a, v in pairs}
         for level in [None, *sweep.ordered_levels]:  # None: the clean trials
             spec = () if level is None else sweep.spec(level)
-            ptrials = perturb.perturb_all(trials, spec, seed)  # once per (trial, level), for every algorithm
-            with ExitStack() as stack:
-                # One pool per level for the Python algorithms (its workers start on the first task only).
-                pool = stack.enter_context(worker_pool(jobs, ptrials)) if jobs > 1 and not scheduler else None
-                for algo, variant in pairs:
-                    key = (algo.name, variant)
-                    tuned_on = _tune_on(algo.name, variant)
-                    settings = grids.get(key, [clean[key]])
-                    r = run_grid(ptrials, algo.name, settings, variant, store=store, pool=pool, **options)
-                    computed, reused = computed + r.computed, reused + r.reused
-                    fixed, best = points[key]
-                    fixed.append(point_at(r.grid, clean[key], level or 0.0, tuned_on is not Metric.TOTAL))
-                    best.append(best_point(r.grid, level or 0.0, tuned_on))
+            at = () if perturb.is_clean(spec) else spec
+            if at not in measured:
+                measured[at] = {}
+                ptrials = perturb.perturb_all(trials, at, seed)  # once per (trial, level), for every algorithm
+                with ExitStack() as stack:
+                    # One pool per level for the Python algorithms (its workers start on the first task only).
+                    pool = stack.enter_context(worker_pool(jobs, ptrials)) if jobs > 1 and not scheduler else None
+                    for algo, variant in pairs:
+                        key = (algo.name, variant)
+                        tuned_on = _tune_on(algo.name, variant)
+                        settings = grids.get(key, [clean[key]])
+                        r = run_grid(ptrials, algo.name, settings, variant, store=store, pool=pool, **options)
+                        computed, reused = computed + r.computed, reused + r.reused
+                        measured[at][key] = (
+                            point_at(r.grid, clean[key], level or 0.0, tuned_on is not Metric.TOTAL),
+                            best_point(r.grid, level or 0.0, tuned_on),
+                        )
+            for key, (fixed, best) in points.items():
+                fixed.append(measured[at][key][0])
+                best.append(measured[at][key][1])
         for algo, variant in pairs:
             fixed, best = points[(algo.name, variant)]
             curves.append(
