@@ -24,6 +24,7 @@ from broadbench.search.robustness import (
     parse_sweep,
     robustness,
     standard_suite,
+    suite_targets,
 )
 from broadbench.store import ResultsStore
 
@@ -200,6 +201,13 @@ def test_standard_suite_documents_every_range():
     assert len(suite) >= 12
     for s in suite:
         assert perturb.KINDS[s.kind].source and 0.0 in s.levels
+
+
+def test_standard_suite_runs_vqf_without_rest_bias_estimation_beside_vqf():
+    pytest.importorskip("vqf")
+    targets, retuned = suite_targets()
+    assert targets[targets.index("vqf") + 1] == "vqf@9D-no-rest-bias" and "vqf" not in retuned
+    assert suite_targets(["vqf"]) == (["vqf"], [])  # named algorithms are run as named
 
 
 def test_cli_json_and_one_line_errors(tmp_path, capsys, data_dir):
