@@ -11,6 +11,7 @@ import copy
 import csv
 import io
 import json
+import os
 import re
 
 import numpy as np
@@ -465,3 +466,24 @@ def test_trial_errors_of_a_six_d_estimate_grey_out_heading_and_total(small02):
     assert colours == [F.NEUTRAL, F.NEUTRAL, "#0072B2"]
     assert all(any("6D" in t.get_text() for t in ax.texts) for ax in fig.axes[:2])
     assert not any("6D" in t.get_text() for t in fig.axes[2].texts)
+
+
+def _pid_and_square(k: int) -> tuple[int, int]:
+    return os.getpid(), k * k
+
+
+def _fails() -> None:
+    raise ValueError("figure 3 cannot be drawn")
+
+
+def test_figure_jobs_run_in_forked_workers_in_order_and_raise_their_errors():
+    from functools import partial
+
+    from broadbench.reports.parallel import run_jobs
+
+    drawn = run_jobs([partial(_pid_and_square, k) for k in range(12)], 2)
+    assert [square for _, square in drawn] == [k * k for k in range(12)]
+    assert os.getpid() not in {pid for pid, _ in drawn}  # drawn in the workers, not here
+    assert {pid for pid, _ in run_jobs([partial(_pid_and_square, 1)], 2)} == {os.getpid()}  # one job: no fork
+    with pytest.raises(ValueError, match="figure 3"):
+        run_jobs([partial(_pid_and_square, 1), _fails], 2)

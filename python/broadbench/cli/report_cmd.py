@@ -50,6 +50,9 @@ def report(
     seed: SeedOpt = 0,
     bootstrap: BootstrapOpt = N_BOOTSTRAP,
     data: DataOpt = None,
+    jobs: Annotated[
+        int | None, typer.Option("--jobs", "-j", min=1, help="processes drawing the figures (default: one per core)")
+    ] = None,
     json: JsonOpt = False,
 ) -> None:
     """Paper figures 4, 8, 9, 10, generalization, tables (Markdown/CSV/LaTeX) and one self-contained report.html."""
@@ -60,7 +63,15 @@ def report(
     if not fmts:
         raise SelectionError("--formats is empty", hint="e.g. --formats pdf,svg,png")
     result = build_report(
-        store, names or None, output, data=data, command=_command_line(), formats=fmts, seed=seed, n_bootstrap=bootstrap
+        store,
+        names or None,
+        output,
+        data=data,
+        command=_command_line(),
+        formats=fmts,
+        seed=seed,
+        n_bootstrap=bootstrap,
+        jobs=jobs,
     )
     if json:
         print_json(result.to_json())

@@ -46,7 +46,8 @@ def _exit_reason(exitcode: int | None) -> str:
     return f"the worker process running it exited with code {exitcode} (os._exit or a crash in the algorithm)"
 
 
-def _watch_parent(parent: int) -> None:
+def watch_parent(parent: int) -> None:
+    """Runs in a worker's thread: exits the worker once ``parent`` is gone (SIGKILL included)."""
     while True:
         time.sleep(PARENT_POLL_S)
         if os.getppid() != parent:  # re-parented: the parent is gone, and nobody will read our results
@@ -56,7 +57,7 @@ def _watch_parent(parent: int) -> None:
 def _serve(conn, parent: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and then stops us
     faulthandler.disable()  # a crash is reported once, by the parent, as the chunk's reason: no dump on stderr
-    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+    threading.Thread(target=watch_parent, args=(parent,), daemon=True).start()
     while True:
         try:
             chunk = conn.recv()

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import io
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from functools import partial
@@ -24,6 +24,7 @@ from broadbench.errors import BroadbenchError, DataError, SelectionError
 from broadbench.reports import figures as F
 from broadbench.reports import ranking
 from broadbench.reports.html import FigureBlock, TrialErrors, render_html
+from broadbench.reports.parallel import run_jobs
 from broadbench.reports.results import AlgorithmResult, common_trial_count
 from broadbench.reports.robustness import robustness_section
 from broadbench.reports.style import Palette, figure_style
@@ -158,10 +159,11 @@ def _save(fig: Figure, out: Path, stem: str, formats: tuple[str, ...]) -> tuple[
 
 def trial_error_pages(
     ranked: list[AlgorithmResult], data, palette: Palette, n: int = TRIAL_PAGES
-) -> tuple[list[TrialErrors], str]:
+) -> tuple[list[TrialErrors], list[tuple[str, Callable[[], FigureBlock]]], str]:
     """Per-trial error plots (total, heading, inclination over time, motion shaded) of the ``n`` best of
-    ``ranked`` at their TAGP setting, and a note for the page. The store keeps no time series, so this runs
-    each algorithm once per trial, and needs the trial files: without them it returns only the note."""
+    ``ranked`` at their TAGP setting: their pages (empty), a job drawing each plot for its page's label, and
+    a note for the page. The store keeps no time series, so this runs each algorithm once per trial (here,
+    not in the drawing jobs), and needs the trial files: without them it returns only the note."""
     from broadbench.algorithms import get
     from broadbench.data import Dataset
     from broadbench.metrics import error_angles
@@ -169,7 +171,7 @@ def trial_error_pages(
     try:
         ds = Dataset.open(data)
     except BroadbenchError as e:
-        return [], f"Per-trial error plots need the trial files: {e.one_line()}"
+        return [], [], f"Per-trial error plots need the trial files: {e.one_line()}"
     algos = {}
     for r in ranked[:n]:
         try:
@@ -183,36 +185,44 @@ def trial_error_pages(
     pages = {
         r.label: TrialErrors(r.algorithm, r.variant, r.label, format_setting(r.tagp_params), []) for r, _ in chosen
     }
+    jobs: list[tuple[str, Callable[[], FigureBlock]]] = []
     for name in sorted(set().union(*(names for _, names in chosen)) & present):
         trial = ds.load(name)  # once for all algorithms
         for r, names in chosen:
             if name not in names:
                 continue
             variant, values = algos[r.label].resolve(r.variant, r.tagp_params)
-            q = algos[r.label].estimate(trial, variant, **values)
-            fig = F.figure_trial_errors(
-                trial, error_angles(q, trial.opt_quat), r.label, values, palette[r.label], six_d=bool(r.six_d)
-            )
-            buf = io.BytesIO()
-            with figure_style():
-                fig.savefig(buf, format="svg", dpi=TRIAL_PAGE_DPI)
-            page = pages[r.label]
-            page.figures.append(
-                FigureBlock(
-                    f"{page.anchor}-{name}",
-                    f"{r.label} on {name}",
-                    "Error over time at the TAGP setting; shaded: motion phases, the only samples the RMSE counts.",
-                    buf.getvalue(),
-                    float(fig.get_size_inches()[0]),
-                )
-            )
-    shown = [p for p in pages.values() if p.figures]
-    if not shown:
-        return [], "Per-trial error plots: none of the reported trials is present in the dataset folder."
-    return shown, (
+            angles = error_angles(algos[r.label].estimate(trial, variant, **values), trial.opt_quat)
+            jobs.append((r.label, partial(_trial_figure, trial, angles, r, values, palette[r.label], pages[r.label])))
+    if not jobs:
+        return [], [], "Per-trial error plots: none of the reported trials is present in the dataset folder."
+    shown = [p for p in pages.values() if any(label == p.label for label, _ in jobs)]
+    return (
+        shown,
+        jobs,
         f"The {len(shown)} best algorithms by TAGP ({', '.join(p.label for p in shown)}), each at its TAGP "
-        "setting on every reported trial present here; their leaderboard rows link to their plots."
+        "setting on every reported trial present here; their leaderboard rows link to their plots.",
     )
+
+
+def _trial_figure(trial, angles, r: AlgorithmResult, values: dict, color: str, page: TrialErrors) -> FigureBlock:
+    fig = F.figure_trial_errors(trial, angles, r.label, values, color, six_d=bool(r.six_d))
+    buf = io.BytesIO()
+    with figure_style():
+        fig.savefig(buf, format="svg", dpi=TRIAL_PAGE_DPI)
+    return FigureBlock(
+        f"{page.anchor}-{trial.name}",
+        f"{r.label} on {trial.name}",
+        "Error over time at the TAGP setting; shaded: motion phases, the only samples the RMSE counts.",
+        buf.getvalue(),
+        float(fig.get_size_inches()[0]),
+    )
+
+
+def _drawn(make: Callable[[], Figure], out: Path, stem: str, formats: tuple[str, ...]):
+    fig = make()
+    paths, svg = _save(fig, out, stem, formats)
+    return paths, svg, float(fig.get_size_inches()[0])
 
 
 def build_report_from_results(
@@ -228,10 +238,12 @@ def build_report_from_results(
     n_bootstrap: int = N_BOOTSTRAP,
     not_run: Sequence[str] = (),
     robustness=None,
+    jobs: int | None = None,
 ) -> Report:
     """Writes figures (``figures/``), tables (``tables/``) and ``report.html`` for these results;
     ``seed``/``n_bootstrap`` draw the rank distribution from the same resamples as the TAGP CI;
-    ``robustness`` (a :class:`~broadbench.search.robustness.RobustnessResult`) adds its section."""
+    ``robustness`` (a :class:`~broadbench.search.robustness.RobustnessResult`) adds its section; the
+    figures are drawn by ``jobs`` processes (default: one per core)."""
     if not results:
         raise SelectionError("no results to report", hint="run `broadbench search ALGO` first")
     bad = [f for f in formats if f not in FORMATS]
@@ -260,14 +272,10 @@ def build_report_from_results(
             f"Not run: {', '.join(not_run)} (slow pure-Python adapters, ~100× slower than the rest); "
             f"`{INCLUDE_SLOW_COMMAND}` adds them."
         )
-    blocks: list[FigureBlock] = []
+    pending: list[tuple[str, str, str, Callable[[], Figure]]] = []
 
-    def add(key: str, title: str, caption: str, fig: Figure) -> None:
-        paths, svg = _save(fig, fig_dir, key, formats)
-        report.figures[key] = paths
-        blocks.append(
-            FigureBlock(key, title, f"{caption} {note[0].upper()}{note[1:]}.", svg, float(fig.get_size_inches()[0]))
-        )
+    def add(key: str, title: str, caption: str, make: Callable[[], Figure]) -> None:
+        pending.append((key, title, caption, make))
 
     for r in results:
         k = len(r.param_names)
@@ -282,7 +290,7 @@ def build_report_from_results(
                 f"Figure 8 — {r.label}: mean RMSE against {r.param_names[0]}",
                 "Mean over trials of the total, heading and inclination RMSE for every stored setting; star: TAGP "
                 "setting (total-error optimum), dots: the optimum of heading and inclination on their own.",
-                F.figure_parameter(r, palette),
+                partial(F.figure_parameter, r, palette),
             )
         elif k == 2:
             add(
@@ -290,7 +298,7 @@ def build_report_from_results(
                 f"Figure 8 — {r.label}: mean total RMSE over {' × '.join(r.param_names)}",
                 "Mean total RMSE over trials for every stored setting; colour saturates at twice the optimum; "
                 "star: TAGP setting.",
-                F.figure_parameter(r, palette),
+                partial(F.figure_parameter, r, palette),
             )
         else:
             add(
@@ -298,7 +306,7 @@ def build_report_from_results(
                 f"Figure 8 — {r.label}: best mean RMSE against each of its {k} parameters",
                 "One panel per parameter: for each stored value, the smallest mean RMSE over trials among the "
                 "stored settings with that value (the other parameters at their best); star: TAGP setting.",
-                F.figure_parameter(r, palette),
+                partial(F.figure_parameter, r, palette),
             )
     # Beyond four algorithms the group bars get too thin to read, and the two best are the pair to compare.
     ranked = sorted(results, key=lambda r: (r.six_d, np.nan_to_num(r.tagp[r.primary], nan=np.inf), r.label))
@@ -316,7 +324,7 @@ def build_report_from_results(
             if left_out
             else ""
         ),
-        F.figure_groups(shown, palette, pair),
+        partial(F.figure_groups, shown, palette, pair),
     )
     # Untunable baselines sit an order of magnitude above real filters and would flatten their bars;
     # they stay in the tables, and the caption names what was left out.
@@ -336,14 +344,14 @@ def build_report_from_results(
         "Figure 10 — TAGP of every algorithm",
         "Mean RMSE over trials at each algorithm's TAGP setting: total, and its heading and inclination parts."
         + scale_note,
-        F.figure_tagp(compared, palette),
+        partial(F.figure_tagp, compared, palette),
     )
     add(
         "generalization",
         "Generalization — TAGP against cross-validated TAGP",
         "TAGP is tuned on the trials it is scored on; cross-validated TAGP tunes on the other trials "
         "(or groups) and scores the held-out ones. Whiskers: bootstrap 95 % CI of TAGP over trials." + scale_note,
-        F.figure_generalization(compared, palette),
+        partial(F.figure_generalization, compared, palette),
     )
     study = ranking.study_of(results, seed=seed, n_bootstrap=n_bootstrap)
     if study is not None and study.overall is not None:
@@ -353,7 +361,7 @@ def build_report_from_results(
             "Mean rank over trials of each algorithm's total RMSE at its TAGP setting (1 = best); a bar joins "
             f"algorithms whose pairwise differences are not significant (Wilcoxon signed-rank, Holm-corrected over "
             f"all pairs, α = {study.overall.alpha:g}).",
-            ranking.figure_critical_difference(study.overall, palette, total),
+            partial(ranking.figure_critical_difference, study.overall, palette, total),
         )
         if study.overall.rank_counts is not None:
             add(
@@ -361,7 +369,7 @@ def build_report_from_results(
                 "Rank distribution — would the order hold on other trials?",
                 "How often each algorithm takes each rank when the trials are resampled with replacement and every "
                 "setting is re-tuned per resample (the resamples of the TAGP CI); line: 95 % rank interval.",
-                ranking.figure_rank_distribution(study.overall, palette, total),
+                partial(ranking.figure_rank_distribution, study.overall, palette, total),
             )
         if study.groups:
             add(
@@ -369,7 +377,7 @@ def build_report_from_results(
                 "Mean rank per trial group",
                 "Mean rank of each algorithm on the trials of each group of trials.json, at its overall TAGP "
                 "setting; † marks groups too small for any pairwise difference to reach α.",
-                ranking.figure_group_ranks(study),
+                partial(ranking.figure_group_ranks, study),
             )
     trial_names = sorted({t for r in results if r.grid is not None for t in r.grid.trial_names})
     try:
@@ -382,11 +390,22 @@ def build_report_from_results(
                 "fig04_dataset",
                 "Figure 4 — motion characteristics of the trials",
                 "RMS over the motion phases of the angular-rate norm and of |acc| − 9.81 m/s², per trial.",
-                F.figure_dataset(stats, n_total),
+                partial(F.figure_dataset, stats, n_total),
             )
         else:
             report.skipped.append("Figure 4: none of the reported trials is present in the dataset folder.")
-    trial_errors, trial_errors_note = trial_error_pages(ranked, data, palette)
+    trial_errors, trial_jobs, trial_errors_note = trial_error_pages(ranked, data, palette)
+    drawn = run_jobs(
+        [partial(_drawn, make, fig_dir, key, formats) for key, _, _, make in pending] + [job for _, job in trial_jobs],
+        jobs,
+    )
+    blocks: list[FigureBlock] = []
+    for (key, title, caption, _), (paths, svg, width) in zip(pending, drawn, strict=False):
+        report.figures[key] = paths
+        blocks.append(FigureBlock(key, title, f"{caption} {note[0].upper()}{note[1:]}.", svg, width))
+    pages = {page.label: page for page in trial_errors}
+    for (label, _), block in zip(trial_jobs, drawn[len(pending) :], strict=True):
+        pages[label].figures.append(block)
     report.trial_errors = {e.label: [f.key.removeprefix(f"{e.anchor}-") for f in e.figures] for e in trial_errors}
     if not trial_errors:
         report.skipped.append(trial_errors_note)
@@ -443,8 +462,10 @@ def build_report(
     formats: tuple[str, ...] = FORMATS,
     seed: int = 0,
     n_bootstrap: int = N_BOOTSTRAP,
+    jobs: int | None = None,
 ) -> Report:
-    """The report of a results store (a :class:`~broadbench.store.ResultsStore` or its path)."""
+    """The report of a results store (a :class:`~broadbench.store.ResultsStore` or its path); ``jobs``
+    processes draw its figures (default: one per core)."""
     from broadbench.store import ResultsStore
 
     if not isinstance(store, ResultsStore):
@@ -474,5 +495,6 @@ def build_report(
             seed=seed,
             n_bootstrap=n_bootstrap,
             robustness=sweeps,
+            jobs=jobs,
         )
     return report.moved_to(Path(out_dir))
