@@ -77,22 +77,26 @@ XIO = {
 
 @pytest.mark.parametrize("builtin", sorted(XIO))
 def test_xio_in_c_reproduces_the_builtin_bit_for_bit(builtin, all_trials):
-    """Identical trajectories and identical per-trial RMSE (same metric kernel) on every present trial at
-    three settings. Against the built-in *fused* grid, whose f32 lanes use an approximate f32 metric,
-    the RMSE agrees to 1e-6° (the bound tests/test_filters.py states for those lanes)."""
+    """Identical trajectories, hence identical per-trial RMSE as `eval` scores them (the exact metric), on
+    every present trial at three settings. The fused grids score with lane metrics: the plugin's, in
+    float64, is within 5e-11 relative of the exact one (its polynomial atan2's bound, which an RMSE
+    inherits; 1e-10 asserted); the built-in's float32 lanes agree to 1e-6° (the bound tests/test_filters.py
+    states for those lanes)."""
     source, settings = XIO[builtin]
     plugin = get(str(EXAMPLES / source))
     assert plugin.version.startswith(f"c{cplugin.ABI_VERSION}-")
     ours = evaluate_grid(all_trials, plugin.name, settings)
     assert (ours.status == OK).all(), ours.reasons
     lanes = evaluate_grid(all_trials, builtin, settings, variant="xio")
+    exact = np.empty_like(ours.rmse_deg)
     for i, s in enumerate(settings):
         for j, trial in enumerate(all_trials):
             q_builtin = get(builtin).estimate(trial, variant="xio", **s)
             q_plugin = plugin.estimate(trial, **s)
             assert np.array_equal(q_plugin, q_builtin), (s, trial.name)
             r = trial_rmse(q_builtin, trial.opt_quat, trial.movement)
-            assert ours.rmse_deg[i, j].tolist() == [r.total, r.heading, r.inclination], (s, trial.name)
+            exact[i, j] = [r.total, r.heading, r.inclination]
+    np.testing.assert_allclose(ours.rmse_deg, exact, rtol=1e-10, atol=0)
     assert np.abs(ours.rmse_deg - lanes.rmse_deg).max() < 1e-6
 
 

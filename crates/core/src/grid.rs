@@ -52,7 +52,7 @@ impl TrialData<'_> {
         check_len("movement", self.imu.len(), self.movement.len())
     }
 
-    fn counts(&self, k: usize) -> bool {
+    pub(crate) fn counts(&self, k: usize) -> bool {
         self.movement[k] && reference_valid(&self.q_ref[k])
     }
 

@@ -9,9 +9,10 @@
 //! is the caller's (the Python package does it with `ctypes` and passes the function addresses).
 //!
 //! [`CFilter`] implements [`Filter`], so a plugin runs wherever a Rust filter does;
-//! [`plugin_grid`] is the fused grid over settings × trials with the exact metric of
-//! [`crate::metrics`] (as [`crate::grid::grid_scalar`]), which also stops a cell at the first
-//! non-finite or non-unit quaternion and says which sample it was.
+//! [`plugin_grid`] is the fused grid over settings × trials with the lane form of the metric
+//! ([`crate::metrics::lane`] in f64, as the built-in lane kernels; within 5e-11 relative of the
+//! exact one that [`run_plugin`]'s trajectories are scored with), which also stops a cell at the
+//! first non-finite or non-unit quaternion and says which sample it was.
 
 use std::ffi::c_void;
 use std::fmt;
@@ -21,8 +22,10 @@ use rayon::prelude::*;
 use crate::error::CoreError;
 use crate::filters::{check_rate, initial_orientation, Filter, Imu};
 use crate::grid::TrialData;
-use crate::metrics::{error_angles, reference_valid, RmseAccumulator};
+use crate::metrics::lane::half_error_angles;
+use crate::metrics::RmseAccumulator;
 use crate::quat::Quat;
+use crate::simd::{Simd, V};
 
 /// The ABI version this core speaks (`BROADBENCH_PLUGIN_ABI` in the header).
 pub const ABI_VERSION: u32 = 1;
@@ -146,10 +149,13 @@ impl fmt::Display for CellFailure {
     }
 }
 
+/// Whether a squared norm is that of a unit quaternion (written so that NaN fails).
+fn unit_norm(n2: f64) -> bool {
+    (n2.sqrt() - 1.0).abs() <= UNIT_TOLERANCE
+}
+
 fn check_quat(q: &Quat, sample: usize) -> Result<(), CellFailure> {
-    let n2: f64 = q.iter().map(|v| v * v).sum();
-    // Written so that NaN fails too.
-    if (n2.sqrt() - 1.0).abs() <= UNIT_TOLERANCE {
+    if unit_norm(q.iter().map(|v| v * v).sum()) {
         Ok(())
     } else {
         Err(CellFailure::BadQuat { sample, q: *q })
@@ -316,16 +322,26 @@ fn interleave<R: Copy>(imu: &Imu<'_>, cast: impl Fn(f64) -> R) -> Vec<[R; 9]> {
 
 /// Settings one task steps side by side on one trial: a filter step is a serial chain of
 /// dependent operations, and independent chains let the CPU overlap them (as the built-in scalar
-/// kernel interleaves four settings).
+/// kernel interleaves four settings; eight or sixteen were no faster). They are also the lanes of
+/// the metric.
 const BLOCK: usize = 4;
+
+/// The block's quaternions, one setting per lane. The portable array type, not the AVX types:
+/// the metric is now a small part of a plugin step, and one code path gives the same RMSE on every
+/// CPU.
+type Lanes = V<f64, BLOCK>;
 
 type Cell = Result<[f64; 3], CellFailure>;
 
-/// Up to [`BLOCK`] settings on one trial: init each, then step and score them sample by sample.
-/// A setting that fails stops there; the others go on.
+/// Up to [`BLOCK`] settings on one trial: init each, then step them sample by sample and score the
+/// block's quaternions together with the lane metric of [`crate::metrics::lane`] in f64, as the
+/// built-in kernels do (its polynomial `atan2` is within 5e-11 relative of the exact metric; the
+/// exact one's three libm `atan2` per setting and sample were a third of the time). A setting that
+/// fails stops there; the others go on.
 fn run_block<R: Copy>(step: StepFn<R>, settings: &[PluginParams], t: &TrialData<'_>, samples: &[[R; 9]]) -> Vec<Cell> {
+    let n = settings.len();
     if samples.is_empty() {
-        return vec![Ok([f64::NAN; 3]); settings.len()];
+        return vec![Ok([f64::NAN; 3]); n];
     }
     let q0 = initial_orientation(&t.imu.acc[0], &t.imu.mag[0]);
     let mut filters: Vec<CFilter> = settings
@@ -340,36 +356,51 @@ fn run_block<R: Copy>(step: StepFn<R>, settings: &[PluginParams], t: &TrialData<
         })
         .collect();
     let states: Vec<*mut c_void> = filters.iter_mut().map(|f| f.state_ptr()).collect();
-    let mut q = vec![q0; settings.len()];
-    let mut acc = vec![RmseAccumulator::default(); settings.len()];
+    // Lanes past `n` keep `q0`, a unit quaternion; their sums are dropped.
+    let mut q = [q0; BLOCK];
+    let mut sum = [Lanes::splat(0.0); 3];
+    let mut count = 0usize;
     for (k, s) in samples.iter().enumerate() {
-        let r = &t.q_ref[k];
-        let counts = t.movement[k] && reference_valid(r);
-        for j in 0..settings.len() {
-            if out[j].is_some() {
-                continue;
+        for j in 0..n {
+            if out[j].is_none() {
+                // SAFETY: `Plugin::new`'s contract; `s` holds gyr, acc, mag back to back and each
+                // setting steps its own state buffer.
+                unsafe {
+                    step(
+                        states[j],
+                        s.as_ptr(),
+                        s[3..].as_ptr(),
+                        s[6..].as_ptr(),
+                        q[j].as_mut_ptr(),
+                    )
+                };
             }
-            // SAFETY: `Plugin::new`'s contract; `s` holds gyr, acc, mag back to back and each
-            // setting steps its own state buffer.
-            unsafe {
-                step(
-                    states[j],
-                    s.as_ptr(),
-                    s[3..].as_ptr(),
-                    s[6..].as_ptr(),
-                    q[j].as_mut_ptr(),
-                )
-            };
-            if let Err(e) = check_quat(&q[j], k) {
-                out[j] = Some(Err(e));
-            } else if counts {
-                acc[j].add(&error_angles(&q[j], r));
+        }
+        // Component-major, read element by element as the step stored them (a 16-byte load of
+        // two 8-byte stores cannot be forwarded and stalls).
+        let lanes: [Lanes; 4] = std::array::from_fn(|c| V(std::array::from_fn(|j| q[j][c])));
+        let n2 = lanes[0] * lanes[0] + lanes[1] * lanes[1] + lanes[2] * lanes[2] + lanes[3] * lanes[3];
+        for j in 0..n {
+            if out[j].is_none() && !unit_norm(n2.0[j]) {
+                out[j] = Some(Err(CellFailure::BadQuat { sample: k, q: q[j] }));
             }
+        }
+        if t.counts(k) {
+            let e = half_error_angles(&lanes, &t.q_ref[k]);
+            for m in 0..3 {
+                sum[m] = e[m].mul_add(e[m], sum[m]);
+            }
+            count += 1;
         }
     }
     out.into_iter()
-        .zip(acc)
-        .map(|(o, a)| o.unwrap_or_else(|| Ok(a.rmse())))
+        .enumerate()
+        .map(|(j, o)| {
+            o.unwrap_or_else(|| {
+                let sum_sq = [sum[0].0[j], sum[1].0[j], sum[2].0[j]];
+                Ok(RmseAccumulator { sum_sq, count }.rmse().map(|half| 2.0 * half))
+            })
+        })
         .collect()
 }
 
@@ -524,9 +555,10 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn plugin_grid_equals_the_builtin_filter_bit_for_bit() {
+    fn plugin_grid_scores_the_builtin_trajectories() {
         let owned = [trial(700), trial(300), trial(0)];
         let trials: Vec<TrialData> = owned.iter().map(view).collect();
+        // Six settings: a full block of four and a padded one of two.
         let betas = [0.01, 0.1, 0.5, 0.03, 0.2, 1.0];
         let settings: Vec<PluginParams> = betas
             .iter()
@@ -539,11 +571,17 @@ pub(crate) mod tests {
                 mag_ref: MagRef::Halved,
             })
             .collect();
-        let want = grid_scalar::<Madgwick<f32>>(&trials, &builtin).unwrap();
+        // The built-in filter's trajectories scored by the exact (libm atan2) metric.
+        let exact = grid_scalar::<Madgwick<f32>>(&trials, &builtin).unwrap();
         let got = plugin_grid(&trials, &settings).unwrap();
-        for (g, w) in got.iter().zip(&want) {
+        for (g, w) in got.iter().zip(&exact) {
             let g = g.unwrap();
-            assert!((0..3).all(|m| g[m].to_bits() == w[m].to_bits()), "{g:?} vs {w:?}");
+            for m in 0..3 {
+                // The lane metric's polynomial atan2 is within 5e-11 relative of libm's, and an RMSE
+                // inherits that bound; q ⊗ r* rounds at 1e-16 in both (in another order).
+                let close = (g[m] - w[m]).abs() <= 1e-10 * w[m] + 1e-15 || (g[m].is_nan() && w[m].is_nan());
+                assert!(close, "{g:?} vs {w:?}");
+            }
         }
         let imu = trials[0].imu;
         let traj = run_plugin(&settings[1], &imu, 100.0).unwrap().unwrap();
@@ -563,5 +601,24 @@ pub(crate) mod tests {
         assert!(cell.unwrap_err().to_string().contains("NaN/Inf quaternion at sample 0"));
         assert!(PluginParams::new(plugin(), &[0.1, 0.2]).is_err());
         assert!(unsafe { Plugin::new(init, Step::F32(step), MAX_STATE_BYTES + 1, 1) }.is_err());
+    }
+
+    #[test]
+    fn a_failed_setting_leaves_its_block_mates_as_they_run_alone() {
+        let owned = [trial(400)];
+        let trials: Vec<TrialData> = owned.iter().map(view).collect();
+        let p = |b: f64| PluginParams::new(plugin(), &[b]).unwrap();
+        // A failed init, and a NaN β whose first step is NaN, between two good settings.
+        let got = plugin_grid(&trials, &[p(0.1), p(-1.0), p(f64::NAN), p(0.2)]).unwrap();
+        assert_eq!(got[1], Err(CellFailure::Init(7)));
+        assert!(matches!(got[2], Err(CellFailure::BadQuat { sample: 0, .. })));
+        for (i, b) in [(0, 0.1), (3, 0.2)] {
+            let alone = plugin_grid(&trials, &[p(b)]).unwrap()[0].unwrap();
+            let mates = got[i].unwrap();
+            assert!(
+                (0..3).all(|m| alone[m].to_bits() == mates[m].to_bits()),
+                "{alone:?} vs {mates:?}"
+            );
+        }
     }
 }

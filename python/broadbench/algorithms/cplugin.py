@@ -13,10 +13,12 @@ math, so that the C arithmetic rounds exactly as written (x-io's filters then re
 ``xio`` variants bit for bit). ``--cflags`` / ``$BROADBENCH_CFLAGS`` replace them.
 
 The Rust core calls the two functions (their addresses, read here with ``ctypes``) inside its fused
-grid: rayon over settings × trials, the exact error metric accumulated per sample, no trajectory
-written, the GIL released. Each kernel call runs in a forked child process so that a plugin that
-crashes (a segfault) fails its cells with the signal as the reason instead of ending the run; a
-crash on several trials is retried trial by trial, so only the trials it crashes on fail.
+grid: rayon over settings × trials, the error metric accumulated per sample (the built-in kernels'
+float64 lane form, within 5e-11 relative of the exact metric ``estimate`` trajectories are scored
+with), no trajectory written, the GIL released. Each kernel call runs in a forked child process so
+that a plugin that crashes (a segfault) fails its cells with the signal as the reason instead of
+ending the run; a crash on several trials is retried trial by trial, so only the trials it crashes
+on fail.
 
 Loading a library runs its code with the user's permissions, exactly as importing a Python plugin
 does. Plugins are only ever loaded from a name the user gave (``get(name)`` from the command line
