@@ -96,8 +96,8 @@ fmt: setup-dev
 	$(BIN)/ruff format .
 	cargo fmt --all
 
-# The documentation site (site/): the CLI reference is generated from the commands and pages include README
-# sections by heading (docs/hooks/generate.py); --strict fails on a broken reference or a vanished section.
+# The documentation site (site/) from the pages in docs/: the CLI reference is generated from the commands and the
+# home page includes the README's quick start (docs/hooks/generate.py); --strict fails on a broken reference.
 docs: setup-dev
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict -q
 

@@ -15,7 +15,9 @@ nav:
   - The dataset: dataset.md
   - Metrics and evaluation: metrics.md
   - Algorithms: algorithms.md
+  - Your own filter, fast: own-filter.md
   - Benchmark: benchmark.md
+  - Robustness: robustness.md
   - Reports: reports.md
   - Build your own benchmark: prep.md
   - Command line: cli.md

@@ -275,7 +275,7 @@ NUMBA_PORTS = {  # x-io ports written as numba plugins (float64), and the built-
 def numba_plugin_rows(data_dir: str, quick: bool) -> list[dict]:
     """(e) numba plugins against the built-in kernels, same run: per-core rates, the paper's grids,
     the end-to-end search on a cold and a warm compile cache, threads against processes, and the
-    README's complementary filter as a pure-Python class against the same filter in numba."""
+    docs' complementary filter (examples/cf_*.py) as a pure-Python class against the same filter in numba."""
     try:
         import numba  # noqa: F401
     except ImportError:
@@ -421,7 +421,7 @@ def _threads_vs_processes(trials) -> list[dict]:
 
 
 def _complementary_tiers(trials) -> list[dict]:
-    """The README's complementary filter: the pure-Python class against the numba plugin, per sample."""
+    """The docs' complementary filter: the pure-Python class against the numba plugin, per sample."""
     t = next(t for t in trials if t.name.startswith("24"))
     tiers = {
         "pure-Python class": f"{ROOT / 'examples' / 'cf_class.py'}:Complementary",
@@ -442,7 +442,7 @@ def _complementary_tiers(trials) -> list[dict]:
     return [
         {
             "item": "(e) your own filter, fast",
-            "what": f"README complementary filter, {label}",
+            "what": f"docs complementary filter, {label}",
             "mode": f"{t.name}, {t.n_samples} samples, 1 core",
             "value": v * 1e9,
             "unit": "ns/sample",
@@ -459,7 +459,7 @@ C_PORTS = {"madgwick": EXAMPLES / "plugins" / "madgwick_xio.c", "mahony": EXAMPL
 def c_plugin_rows(data_dir: str, quick: bool) -> list[dict]:
     """(e) C plugins (x-io's filters in C, float32) against the built-in kernels, same run: per-core
     rates, the paper's grids through evaluate_grid, the end-to-end 30-β search on a cold compile
-    cache, and the README's complementary filter in C against the pure-Python class."""
+    cache, and the docs' complementary filter in C against the pure-Python class."""
     from broadbench.algorithms import cplugin
 
     if shutil.which("cc") is None:
@@ -555,7 +555,7 @@ def _c_search_cold(data_dir: str) -> list[dict]:
 
 
 def _c_complementary(trials) -> list[dict]:
-    """The README's complementary filter in C (examples/cf.c) against the pure-Python class, per sample."""
+    """The docs' complementary filter in C (examples/cf.c) against the pure-Python class, per sample."""
     from broadbench.algorithms import cplugin
 
     t = next(t for t in trials if t.name.startswith("24"))
@@ -563,7 +563,7 @@ def _c_complementary(trials) -> list[dict]:
     c = min(timed(lambda: cplugin.grid(plugin, [t], [{"gain": 1.0}], isolate=False, threads=1))[1] for _ in range(3))
     rows = [
         _c_row(
-            "README complementary filter, C plugin",
+            "docs complementary filter, C plugin",
             f"{t.name}, {t.n_samples} samples, 1 core",
             c / t.n_samples * 1e9,
             "ns/sample",

@@ -5,7 +5,7 @@ Two datasets: the full BROAD data, found through $BROADBENCH_DATA (CI sets it; `
 three BROAD trials that ships with the tests. Tests that need the full data carry the ``dataset``
 marker (tests asking for the ``dataset``, ``data_dir`` or ``trial02`` fixtures get it automatically)
 and are skipped, with the reason, when $BROADBENCH_DATA is not set. Without it, code that looks the
-data up itself (the CLI, README examples) finds the small cut through $BROADBENCH_DATA.
+data up itself (the CLI, the examples of the docs) finds the small cut through $BROADBENCH_DATA.
 """
 
 from __future__ import annotations

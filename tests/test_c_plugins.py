@@ -203,18 +203,14 @@ def test_cli_eval_search_and_flags(tmp_path, cache, capsys, data_dir):
     assert len(err.splitlines()) == 1 and "bad.c" in err and "error" in err
 
 
-def readme_section() -> str:
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
-    start = text.index("## Your own filter, fast")
-    return text[start : text.index("\n## ", start + 1)]
-
-
 def test_readme_c_tier_runs_as_written(tmp_path, cache, monkeypatch, capsys, data_dir, dataset):
-    """The README's cf.c is examples/cf.c, gives the class's RMSE (the same float64 filter, rounding
+    """The cf.c of docs/own-filter.md is examples/cf.c, gives the class's RMSE (the same float64 filter, rounding
     only), and the C tier's commands run from the folder holding it."""
     import re
 
-    section = readme_section()
+    from docs_support import DOCS, markdown_section
+
+    section = markdown_section(DOCS / "own-filter.md", "Your own filter, fast")
     source = re.search(r"```c\n// cf\.c\n(.*?)```", section, re.S).group(1)
     assert source == (EXAMPLES.parent / "cf.c").read_text(encoding="utf-8")
     (tmp_path / "cf.c").write_text(source)

@@ -265,11 +265,11 @@ def test_cli_eval_madgwick_json(capsys):
 
 @pytest.mark.dataset
 def test_readme_algorithms_example_runs(capsys):
-    from pathlib import Path
+    from docs_support import DOCS, markdown_section
 
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
-    section = text.split("## Algorithms", 1)[1].split("\n## ", 1)[0]
+    page = DOCS / "algorithms.md"
+    section = markdown_section(page, "Algorithms")
     code = section.split("```python", 1)[1].split("```", 1)[0]
-    exec(compile(code, "README.md", "exec"), {})
+    exec(compile(code, str(page), "exec"), {})
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("Rmse(total=1.4968") and out[1] == "(6, 2, 3)"

@@ -1,7 +1,7 @@
 """The package's floors: a module imports only from its own floor or the floors below it.
 
 Every import counts, including the lazy ones inside functions and those under ``TYPE_CHECKING``:
-a lazy upward import is still a dependency, only a hidden one. The order is the README's
+a lazy upward import is still a dependency, only a hidden one. The order is docs/development.md's
 "Project layout": results flow up from the data to the CLI.
 """
 

@@ -1,4 +1,4 @@
-"""The README section "Your own filter, fast" runs as written: its filter files are the ones in
+"""The docs section "Your own filter, fast" (docs/own-filter.md) runs as written: its filter files are the ones in
 examples/, its commands run from the folder holding them (console script, no PYTHONPATH), the
 pure-Python and numba tiers give the same numbers and the RMSE the text states."""
 
@@ -6,23 +6,18 @@ from __future__ import annotations
 
 import re
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from broadbench.algorithms import get, registry
 from broadbench.metrics import trial_rmse
+from docs_support import DOCS, ROOT, markdown_section
 from test_plugins import console_script
-
-ROOT = Path(__file__).resolve().parents[1]
-TITLE = "## Your own filter, fast"
 
 
 def section() -> str:
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    start = text.index(TITLE)
-    return text[start : text.index("\n## ", start + 1)]
+    return markdown_section(DOCS / "own-filter.md", "Your own filter, fast")
 
 
 def code_block(name: str) -> str:
@@ -42,7 +37,7 @@ def folder(tmp_path):
 
 
 @pytest.mark.parametrize("name", ["cf_class.py", "cf_numba.py"])
-def test_the_readme_shows_the_example_files(name):
+def test_the_docs_show_the_example_files(name):
     assert code_block(name) == (ROOT / "examples" / name).read_text(encoding="utf-8")
 
 
@@ -67,4 +62,4 @@ def test_the_tiers_agree_and_give_the_stated_rmse(folder, dataset):
         r = trial_rmse(q, trial.opt_quat, trial.movement)
         scores.append([r.total, r.heading, r.inclination])
     np.testing.assert_allclose(scores[0], scores[1], rtol=0, atol=1e-9)
-    assert scores[1][0] == pytest.approx(stated, abs=5e-5)  # the README rounds to 4 decimals
+    assert scores[1][0] == pytest.approx(stated, abs=5e-5)  # the text rounds to 4 decimals

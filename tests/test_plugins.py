@@ -1,5 +1,5 @@
 """Users' algorithms: decorator, module:function reference, update-class, entry points; the
-README example runs as written; broken plugins fail loudly with one-line errors."""
+example of docs/algorithms.md runs as written; broken plugins fail loudly with one-line errors."""
 
 from __future__ import annotations
 
@@ -24,8 +24,7 @@ from broadbench.errors import DataError, SelectionError
 from broadbench.evaluation import evaluate_algorithm, evaluate_grid
 from broadbench.metrics import trial_rmse
 from conftest import cut
-
-README = Path(__file__).resolve().parents[1] / "README.md"
+from docs_support import DOCS, markdown_section
 
 
 @pytest.fixture
@@ -198,9 +197,8 @@ def test_entry_points_load_and_broken_ones_are_reported(plugin_dir, monkeypatch,
 
 
 def readme_example() -> tuple[str, str]:
-    """The plugin module and the shell commands of the README section "Algorithm zoo & plugins"."""
-    text = README.read_text()
-    section = text[text.index("## Algorithm zoo & plugins") :]
+    """The plugin module and the shell commands of the docs section "Algorithm zoo & plugins"."""
+    section = markdown_section(DOCS / "algorithms.md", "Algorithm zoo & plugins")
     code = re.search(r"```python\n# mymodule\.py\n(.*?)```", section, re.S).group(1)
     shell = re.search(r"```sh\n(.*?)```", section, re.S).group(1)
     return code, shell
@@ -217,8 +215,8 @@ def test_readme_plugin_example_runs(plugin_dir, small, capsys):
     code, shell = readme_example()
     write_module(plugin_dir, "mymodule", code)
     commands = [shlex.split(line) for line in shell.strip().splitlines() if line.startswith("broadbench ")]
-    assert commands, "the README shows the commands it runs"
-    # Run from the folder that holds mymodule.py, exactly as the README says.
+    assert commands, "the page shows the commands it runs"
+    # Run from the folder that holds mymodule.py, exactly as the page says.
     for argv in commands:
         out = console_script([*argv[1:], "--trials", "02"], plugin_dir, small.root)
         assert out.returncode == 0, (argv, out.stderr)

@@ -1,25 +1,22 @@
-"""The README section "Build your own benchmark" runs as written (Python example and shell commands)."""
+"""The docs page "Build your own benchmark" (docs/prep.md) runs as written (Python example and shell commands)."""
 
 from __future__ import annotations
 
 import json
 import re
 import shlex
-from pathlib import Path
 
 import numpy as np
 
 from broadbench.cli.main import run
+from docs_support import DOCS, markdown_section
 from prep_support import OMC_RATE, heading_offset_and_rmse, random_frames, raw_recordings, write_h5
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+PAGE = DOCS / "prep.md"
 
 
 def section() -> str:
-    text = README.read_text(encoding="utf-8")
-    start = text.index("## Build your own benchmark")
-    end = text.find("\n## ", start + 1)
-    return text[start : end if end > 0 else None]
+    return markdown_section(PAGE, "Build your own benchmark")
 
 
 def test_python_example_runs(dataset, capsys):
@@ -35,7 +32,7 @@ def test_python_example_runs(dataset, capsys):
         "omc_pos": omc["opt_pos"],
         "omc_rate": OMC_RATE,
     }
-    exec(compile(code, "README.md", "exec"), ns)
+    exec(compile(code, str(PAGE), "exec"), ns)
     printed = re.search(r"offset (\S+) s, drift (\S+) ppm", capsys.readouterr().out)
     assert abs(float(printed[1]) - 0.4) < 1e-3 and abs(float(printed[2]) - 90.0) < 5.0
     _, rmse = heading_offset_and_rmse(ns["truth"], u.reference, u.movement)

@@ -1,4 +1,4 @@
-"""The README's "The dataset" and "Evaluating ..." sections run as written.
+"""The docs sections "The dataset" and "Evaluating ..." run as written.
 
 Every ``broadbench`` line of their shell blocks runs through the CLI in a scratch folder that holds the
 example estimate files the text names. ``data fetch`` lines are the only ones not run here (they would
@@ -17,16 +17,12 @@ import pytest
 
 from broadbench.cli.main import run
 from broadbench.frames import _TO_ENU, EarthFrame, quat_conj, quat_from_axis_angle, quat_mul
+from docs_support import DOCS, markdown_section
 
-README = Path(__file__).resolve().parents[1] / "README.md"
 
-
-def section_commands(title: str) -> list[list[str]]:
-    text = README.read_text(encoding="utf-8")
-    start = text.index(f"## {title}")
-    end = text.find("\n## ", start + 1)
+def section_commands(page: Path, title: str) -> list[list[str]]:
     out = []
-    for block in re.findall(r"```bash\n(.*?)```", text[start:end], re.S):
+    for block in re.findall(r"```bash\n(.*?)```", markdown_section(page, title), re.S):
         for line in block.splitlines():
             argv = shlex.split(line, comments=True)
             assert argv[0] == "broadbench", line
@@ -59,11 +55,14 @@ def scratch(tmp_path, dataset):
     os.chdir(here)
 
 
-@pytest.mark.parametrize("title", ["The dataset", "Evaluating algorithms and your own estimates"])
-def test_section_commands_run(title, scratch, capsys):
+@pytest.mark.parametrize(
+    ("page", "title"),
+    [("dataset.md", "The dataset"), ("metrics.md", "Evaluating algorithms and your own estimates")],
+)
+def test_section_commands_run(page, title, scratch, capsys):
     import json
 
-    commands = section_commands(title)
+    commands = section_commands(DOCS / page, title)
     runnable = [argv for argv in commands if argv[:2] != ["data", "fetch"]]
     assert len(runnable) >= 4
     for argv in runnable:

@@ -194,19 +194,19 @@ def test_a_six_d_algorithm_is_tuned_on_inclination(tmp_path, small):
 
 
 def test_readme_reports_example_runs(store, tmp_path, monkeypatch):
-    """The Python example of the README section "Reports", run as written in a folder holding the store."""
+    """The Python example of docs/reports.md, run as written in a folder holding the store."""
     import re
     import sqlite3
-    from pathlib import Path
 
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
-    section = text[text.index("## Reports") :]
-    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    from docs_support import DOCS, markdown_section
+
+    page = DOCS / "reports.md"
+    code = re.search(r"```python\n(.*?)```", markdown_section(page, "Reports"), re.S).group(1)
     with sqlite3.connect(store.path) as src, sqlite3.connect(tmp_path / "broadbench-results.sqlite") as dst:
         src.backup(dst)  # a file copy could miss what still sits in the WAL
     monkeypatch.chdir(tmp_path)
     namespace: dict = {}
-    exec(compile(code, "README.md", "exec"), namespace)
+    exec(compile(code, str(page), "exec"), namespace)
     assert (tmp_path / "report" / "report.html").is_file()
     assert (tmp_path / "tagp.pdf").read_bytes().startswith(b"%PDF")
     assert namespace["report"].algorithms == [r.label for r in namespace["results"]]

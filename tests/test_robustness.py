@@ -4,6 +4,7 @@ the report rebuilt from the store, and the CLI."""
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -197,16 +198,16 @@ def test_cli_json_and_one_line_errors(tmp_path, capsys, data_dir):
 
 
 def test_readme_robustness_examples_run(tmp_path, monkeypatch, capsys):
-    from test_readme import README, section_commands
+    from docs_support import DOCS, markdown_section
+    from test_readme import section_commands
 
+    page = DOCS / "robustness.md"
     monkeypatch.chdir(tmp_path)
-    commands = section_commands("Robustness: sensor faults")
+    commands = section_commands(page, "Robustness: sensor faults")
     assert len(commands) == 3
     for argv in commands:
         assert run(argv) == 0, argv
     assert (tmp_path / "robustness" / "robustness_thresholds.md").is_file()
-    text = README.read_text(encoding="utf-8")
-    section = text[text.index("## Robustness: sensor faults") :]
-    code = section[section.index("```python\n") + 10 : section.index("```", section.index("```python\n") + 10)]
-    exec(compile(code, "README.md", "exec"), {})
+    code = re.search(r"```python\n(.*?)```", markdown_section(page, "Robustness: sensor faults"), re.S).group(1)
+    exec(compile(code, str(page), "exec"), {})
     assert "24_disturbed_tapping_A~gyro_bias=1+mag_hard_iron=20~s0" in capsys.readouterr().out

@@ -1,26 +1,23 @@
-"""The README section "Benchmark" runs as written: every shell command (on one short trial, so the suite
+"""The docs page "Benchmark" (docs/benchmark.md) runs as written: every shell command (on one short trial, so the suite
 stays quick) and the Python loading example against the store those commands filled."""
 
 from __future__ import annotations
 
 import re
 import shlex
-from pathlib import Path
 
 import pytest
 
 from broadbench.cli.main import run
+from docs_support import DOCS, markdown_section
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+PAGE = DOCS / "benchmark.md"
 # Verbs that select trials get one short trial and a small bootstrap appended.
 SELECTING = {"search", "leaderboard", "compare"}
 
 
 def section() -> str:
-    text = README.read_text(encoding="utf-8")
-    start = text.index("## Benchmark")
-    end = text.find("\n## ", start + 1)
-    return text[start : end if end > 0 else None]
+    return markdown_section(PAGE, "Benchmark: TAGP, ITOP, groups, cross-validation, comparison")
 
 
 def commands() -> list[list[str]]:
@@ -67,10 +64,10 @@ def test_python_example_loads_the_store(ran):
     os.chdir(work)
     try:
         ns: dict = {}
-        exec(compile(code, "README.md", "exec"), ns)
+        exec(compile(code, str(PAGE), "exec"), ns)
     finally:
         os.chdir(here)
     grid, summary = ns["grid"], ns["summary"]
-    # The README ran the paper grid and --refine for Madgwick xio on one trial: 30 grid values plus polish.
+    # The page ran the paper grid and --refine for Madgwick xio on one trial: 30 grid values plus polish.
     assert grid.rmse_deg.shape[1:] == (1, 3) and len(grid.settings) > 30
     assert summary["algorithm"] == "madgwick" and summary["variant"] == "xio" and summary["n_trials"] == 1

@@ -42,7 +42,7 @@ PLUGIN = textwrap.dedent(
 
     @algorithm(params=[Param("tau", 0.2, "s", (0.01, 5.0), "log")], dims="6D", version="7")
     def estimate(trial, *, tau):
-        """TRIAD on low-passed accelerometer and magnetometer (the README's example plugin)."""
+        """TRIAD on low-passed accelerometer and magnetometer (the example plugin of docs/algorithms.md)."""
         a = np.exp(-1.0 / (trial.rate * tau))
         acc, _ = lfilter([1 - a], [1, -a], trial.acc, axis=0, zi=a * trial.acc[:1])
         mag, _ = lfilter([1 - a], [1, -a], trial.mag, axis=0, zi=a * trial.mag[:1])

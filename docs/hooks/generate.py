@@ -1,9 +1,11 @@
-"""MkDocs hook: pages are generated from the code and the README at build time, so they cannot go stale.
+"""MkDocs hook: what the pages say about the code is generated from it at build time, so it cannot go stale.
+
+The pages themselves are the Markdown files in docs/ (and the tests run their examples as written).
 
 * ``<!-- cli-reference -->`` becomes the reference of every ``broadbench`` command, walked from the click
   commands behind the typer app (a renamed option changes the page).
-* ``<!-- readme: HEADING -->`` becomes that ``##`` section of README.md, so a page and the README say the
-  same thing; a heading that no longer exists fails the build.
+* ``<!-- readme: HEADING -->`` becomes that section of README.md (the quick start, which the README keeps), so
+  the home page and the README say the same thing; a heading that no longer exists fails the build.
 """
 
 from __future__ import annotations
@@ -16,15 +18,22 @@ import typer.main
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _readme_section(heading: str) -> str:
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    sections = re.split(r"^(?=## )", text, flags=re.M)
-    for s in sections:
-        first, _, body = s.partition("\n")
-        if first.strip() == f"## {heading}":
-            # The section's own subheadings sit one level below the page title.
-            return re.sub(r"^(#{3,}) ", r"\1 ", body.strip())
-    raise ValueError(f"README.md has no section '## {heading}' (named in a docs page)")
+def markdown_section(path: Path, heading: str) -> str:
+    """The text under the heading ``heading`` (any level, matched exactly) of the Markdown file ``path``, up to the
+    next heading of the same or a higher level; lines inside code fences are never headings (``# file.py``)."""
+    lines = path.read_text(encoding="utf-8").splitlines(keepends=True)
+    fenced, start, level = False, None, 0
+    for i, line in enumerate(lines):
+        if line.startswith(("```", "~~~")):
+            fenced = not fenced
+        m = None if fenced else re.match(r"(#{1,6}) (.*?)\s*$", line)
+        if m and start is not None and len(m[1]) <= level:
+            return "".join(lines[start:i]).strip()
+        if m and start is None and m[2] == heading:
+            start, level = i + 1, len(m[1])
+    if start is None:
+        raise ValueError(f"{path.name} has no heading '{heading}'")
+    return "".join(lines[start:]).strip()
 
 
 # typer ≥ 0.22 vendors its own copy of click, so commands and parameters are read by what they have, not their class.
@@ -72,4 +81,4 @@ def cli_reference() -> str:
 def on_page_markdown(markdown: str, page, config, files) -> str:
     if "<!-- cli-reference -->" in markdown:
         markdown = markdown.replace("<!-- cli-reference -->", cli_reference())
-    return re.sub(r"<!-- readme: (.+?) -->", lambda m: _readme_section(m[1].strip()), markdown)
+    return re.sub(r"<!-- readme: (.+?) -->", lambda m: markdown_section(ROOT / "README.md", m[1].strip()), markdown)

@@ -16,7 +16,7 @@ from broadbench.algorithms.registry import register
 from broadbench.algorithms.spec import Algorithm, Param
 from broadbench.frames import quat_from_matrix
 
-# Defaults: the TAGP setting found on the 30 present trials (grid + local refinement, see README);
+# Defaults: the TAGP setting found on the 30 present trials (grid + local refinement, see docs/algorithms.md);
 # for GUO only the ratios matter beyond the start-up transient, since P₀ is fixed.
 GUO_PARAMS = (
     Param("sigma_gyr", 0.002, "rad/s", (1e-5, 10.0), "log", doc="gyroscope noise std (process noise)"),

@@ -288,7 +288,7 @@ class SpeedNote:
                 f"note: {self.name} runs at Python speed ({self.busy / self.done:.1f} s per setting and trial): "
                 f"these {self.n_cells} cells need about {_duration(estimate)} on {self.workers} worker(s). "
                 "Written as a numba plugin (@numba_filter) or in C (broadbench search myfilter.c) the same "
-                'filter runs in seconds: see the README, "Your own filter, fast".',
+                'filter runs in seconds: see "Your own filter, fast" in the docs (docs/own-filter.md).',
                 file=sys.stderr,
             )
 

@@ -152,7 +152,7 @@ def annotate_cmd(
 @app.command("build")
 def build_cmd(
     config: Annotated[
-        Path, typer.Argument(help="build configuration (JSON; see the README section 'Build your own benchmark')")
+        Path, typer.Argument(help="build configuration (JSON; see docs/prep.md, 'Build your own benchmark')")
     ],
     out: Annotated[Path, typer.Option("--out", "-o", help="dataset folder to write (data_hdf5/, data_mat/)")],
     formats: Annotated[

@@ -31,7 +31,7 @@ def robustness_(
         typer.Option(
             "--perturb",
             help="KIND=START:STOP:STEP or KIND=V1,V2,... (repeatable; KIND=L+KIND2=LEVELS holds KIND at L); "
-            "kinds: gyro_bias, gyro_noise, mag_hard_iron, rate, time_offset, ... (README)",
+            "kinds: gyro_bias, gyro_noise, mag_hard_iron, rate, time_offset, ... (docs/robustness.md)",
         ),
     ] = None,
     suite: Annotated[
