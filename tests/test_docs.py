@@ -19,8 +19,8 @@ from docs_support import DOCS, ROOT, generate, markdown_section
 
 def _commands(cmd, path):
     yield path, cmd
-    for name, sub in getattr(cmd, "commands", {}).items():
-        yield from _commands(sub, [*path, name])
+    for name in getattr(cmd, "commands", {}):
+        yield from _commands(cmd.get_command(None, name), [*path, name])  # the root loads verbs when asked
 
 
 def test_cli_reference_lists_every_command_and_option():

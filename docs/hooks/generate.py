@@ -67,7 +67,8 @@ def _command(cmd, path: list[str], out: list[str]) -> None:
         out.append("")
     if hasattr(cmd, "commands"):
         for sub in sorted(cmd.commands):
-            _command(cmd.commands[sub], [*path, sub], out)
+            # get_command, not commands[sub]: the root loads a verb's module only when asked for it.
+            _command(cmd.get_command(None, sub), [*path, sub], out)
 
 
 def cli_reference() -> str:
