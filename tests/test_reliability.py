@@ -7,6 +7,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import shutil
 import signal
 import sqlite3
@@ -198,7 +199,10 @@ def test_a_flipped_byte_inside_a_stored_value_is_found_before_any_number(tmp_pat
     with sqlite3.connect(path) as db:  # the page check cannot see it: only the row checksum can
         assert db.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
 
-    with pytest.raises(DataError, match=r"1 result row\(s\) fail their checksum, first ghost:default"):
+    key = '{"k":9.0}' if where == "text" else '{"k":0.0}'  # the damaged row, named by what was read
+    with pytest.raises(
+        DataError, match=re.escape(f"1 result row(s) fail their checksum, first ghost:default {key} on trial_07")
+    ):
         ResultsStore(path, read_only=True).load("ghost")
     with pytest.raises(DataError, match="checksum"):
         ResultsStore(path, read_only=True).rows()

@@ -475,7 +475,12 @@ class ResultsStore:
                 ]
                 numbers, reasons_read = [*values[:, :3].T], [h[2][8] for h in hits]
                 row_columns = [algorithm, variant, version, *texts, *numbers, statuses, reasons_read, values[:, 3]]
-                _check_rows(str(self.path), [*row_columns, [h[2][9] for h in hits]], [h[2][10] for h in hits])
+                _check_rows(
+                    str(self.path),
+                    [*row_columns, [h[2][9] for h in hits]],
+                    [h[2][10] for h in hits],
+                    [(h[2][0], h[2][1]) for h in hits],
+                )
             rmse[ii, jj], runtime[ii, jj] = values[:, :3], values[:, 3]
             status[ii, jj] = np.array(statuses, dtype=object)
             reasons.update(((i, j), row[8]) for i, j, row in hits if row[7] != OK)
@@ -639,7 +644,7 @@ class ResultsStore:
         rows = self._fetch(f"SELECT {', '.join(COLUMNS)}, {checksum} FROM results {where}", args)
         if self._checksums and rows:
             c = list(zip(*rows, strict=True))
-            _check_rows(str(self.path), c[: len(COLUMNS)], c[len(COLUMNS)])
+            _check_rows(str(self.path), c[: len(COLUMNS)], c[len(COLUMNS)], [(r[3], r[4]) for r in rows])
         return [dict(zip(COLUMNS, r[: len(COLUMNS)], strict=True)) for r in rows]
 
     def _resolve(self, algorithm: str, variant: str | None, version: str | None) -> tuple[str, str]:
@@ -737,16 +742,18 @@ def _row_checksums(columns: Sequence) -> np.ndarray:
     return np.atleast_1d(h).view(np.int64)
 
 
-def _check_rows(where: str, columns: Sequence, stored: Sequence) -> None:
-    """Raises the one-line damaged-store error naming the first row whose checksum does not match."""
+def _check_rows(where: str, columns: Sequence, stored: Sequence, keys: Sequence[tuple[str, str]]) -> None:
+    """Raises the one-line damaged-store error naming the first row whose checksum does not match
+    (``keys``: each row's parameter key and trial name, as read)."""
     valid = [isinstance(c, int) for c in stored]  # a damaged checksum may read back as NULL, REAL or text
     got = np.array([c if ok else 0 for c, ok in zip(stored, valid, strict=True)], dtype=np.int64)
     bad = np.flatnonzero((_row_checksums(columns) != got) | ~np.array(valid, dtype=bool))
     if bad.size:
         k = int(bad[0])
-        row = [c[k] if isinstance(c, list | tuple | np.ndarray) else c for c in columns[:5]]
+        algorithm, variant = (c[k] if isinstance(c, list | tuple) else c for c in columns[:2])
+        params, trial = keys[k]
         raise _damaged(
-            where, f"{bad.size} result row(s) fail their checksum, first {row[0]}:{row[1]} {row[3]} on {row[4]}"
+            where, f"{bad.size} result row(s) fail their checksum, first {algorithm}:{variant} {params} on {trial}"
         )
 
 
