@@ -51,6 +51,27 @@ def _assert_fits(text: str, argv: list[str]) -> None:
     too_long = [line for line in text.splitlines() if len(line) > WIDTH]
     assert not too_long, f"{argv}: {len(too_long)} lines over {WIDTH} columns, e.g. {too_long[0]!r}"
     assert "…" not in text, f"{argv}: rich cut a cell to make it fit"
+    # A table wider than the console is cropped at its right edge: the line keeps its length, its border goes.
+    cropped = [line for line in text.splitlines() if line.strip()[:1] in LEFT and line.strip()[-1:] not in RIGHT]
+    assert not cropped, f"{argv}: {len(cropped)} table lines cut at the right edge, e.g. {cropped[0]!r}"
+
+
+LEFT, RIGHT = "┏┃┡│└", "┓┃┩│┘"
+
+
+def test_spare_columns_give_way_to_a_narrow_terminal(capsys):
+    columns = ["name", *(f"value {k}" for k in range(6)), output.Spare("extra a"), output.Spare("extra b")]
+    rows = [["a-rather-long-name", *(f"{k * 1.111111:.5f}" for k in range(8))]]
+    output.print_table("t", columns, rows, caption="c")
+    text = capsys.readouterr().out
+    _assert_fits(text, ["print_table"])
+    table = text.split("--wide")[0]
+    assert "value 5" in table and "extra a" in table and "extra b" not in table  # the rightmost spare went first ...
+    assert "--wide adds extra b" in text  # ... and the caption names what went
+    output.console.width = 400
+    output.print_table("t", columns, rows, caption="c")
+    roomy = capsys.readouterr().out
+    assert "extra a" in roomy and "extra b" in roomy and "--wide adds" not in roomy
 
 
 def test_leaderboard_fits_and_keeps_names_and_tagp(capsys, store, data_dir):

@@ -1,7 +1,8 @@
 """Printing results: rich tables for people, ``--json`` for machines, the trial-count note.
 
-Tables fit a 100-column terminal by default: columns marked :class:`Wide` and long parameter names are left
-out or abbreviated, and ``broadbench --wide`` (or ``VERB --wide``) prints every column in full.
+Tables fit a 100-column terminal by default: columns marked :class:`Wide` are left out, and so are
+:class:`Spare` ones the terminal has no room for; long parameter names are abbreviated; and ``broadbench --wide``
+(or ``VERB --wide``) prints every column in full.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import sys
 import textwrap
 from collections.abc import Iterable, Sequence
 
+from rich.cells import cell_len
 from rich.console import Console
 from rich.table import Table
 from rich.text import Text
@@ -32,6 +34,11 @@ _state = {"wide": False}
 
 class Wide(str):
     """A column name printed only with ``--wide``."""
+
+
+class Spare(str):
+    """A column name printed when the compact table has room for it (always with ``--wide``); spare columns
+    are left out from the right until the table fits the terminal."""
 
 
 def set_wide(wide: bool) -> None:
@@ -73,18 +80,40 @@ def print_table(
     caption: str | None = None,
     footer_rows: Iterable[Sequence] = (),
 ) -> None:
-    """Prints a table; unless ``--wide``, :class:`Wide` columns are left out and the caption says so."""
+    """Prints a table; unless ``--wide``, :class:`Wide` columns are left out, and so are :class:`Spare` ones
+    the terminal has no room for (a row cut at the right edge would lose its last cells silently); the caption
+    names what was left out."""
+    rows, footer_rows = list(rows), list(footer_rows)
     keep = [i for i, c in enumerate(columns) if is_wide() or not isinstance(c, Wide)]
-    rows = [[_cell(r[i]) for i in keep] for r in rows]
-    footer_rows = [[_cell(r[i]) for i in keep] for r in footer_rows]
-    if len(keep) < len(columns):
-        hidden = "; --wide adds " + ", ".join(c.replace("\n", " ") for c in columns if isinstance(c, Wide))
-        caption = (caption or "") + hidden if caption else hidden[2:]
+    spare = [i for i in keep if isinstance(columns[i], Spare)]
+    table = _table(title, columns, keep, rows, footer_rows, caption)
+    texts = [title, caption or "", *columns, *(_cell(v) for r in rows + footer_rows for v in r)]
+    while not is_wide() and spare and not _fits(table, texts):
+        keep.remove(spare.pop())
+        table = _table(title, columns, keep, rows, footer_rows, caption)
+    console.print(table)
+
+
+def _fits(table: Table, texts: list[str]) -> bool:
+    """Whether rich lays the table out within the console without cutting a cell ("…") or cropping its lines
+    at the right edge (rich's own measurement of a table can be either side of that: a header never wraps)."""
+    rendered = "".join(segment.text for segment in console.render(table, console.options))
+    width = max((cell_len(line) for line in rendered.splitlines()), default=0)
+    return width <= console.width and rendered.count("…") <= sum(t.count("…") for t in texts)
+
+
+def _table(title: str, columns: Sequence[str], keep: list[int], rows: list, footer_rows: list, caption):
+    hidden = [c.replace("\n", " ") for i, c in enumerate(columns) if i not in keep]
+    if hidden:
+        note = "--wide adds " + ", ".join(hidden)
+        caption = f"{caption}; {note}" if caption else note
+    body = [[_cell(r[i]) for i in keep] for r in rows]
+    footer = [[_cell(r[i]) for i in keep] for r in footer_rows]
     # Titles, captions and cells hold names, paths and reasons from users: text, never markup ("[/]" in a
     # failure reason would otherwise raise, and "[red]" vanish).
     table = Table(title=Text(title), caption=Text(caption) if caption else None, show_lines=False)
     for k, i in enumerate(keep):
-        cells = [r[k] for r in rows + footer_rows]
+        cells = [r[k] for r in body + footer]
         widest = max(map(len, cells), default=1)
         # rich keeps a header whole, so a compact table wraps it to its column's content (TAGP / total).
         header = columns[i] if is_wide() else textwrap.fill(columns[i], max(widest, 1), break_long_words=False)
@@ -95,13 +124,13 @@ def print_table(
         table.add_column(
             header, justify="left" if k == 0 else "right", no_wrap=single, min_width=None if single else longest
         )
-    for r in rows:
+    for r in body:
         table.add_row(*map(Text, r))
-    if footer_rows:
+    if footer:
         table.add_section()
-        for r in footer_rows:
+        for r in footer:
             table.add_row(*map(Text, r), style="bold")
-    console.print(table)
+    return table
 
 
 def json_safe(obj):

@@ -10,7 +10,17 @@ import typer
 from broadbench import trials_note
 from broadbench.algorithms.cplugin import set_cflags
 from broadbench.cli.options import CflagsOpt, DataOpt, JsonOpt, TrialsOpt, VariantOpt
-from broadbench.cli.output import Wide, console, err_console, is_wide, print_json, print_table, short_name, short_value
+from broadbench.cli.output import (
+    Spare,
+    Wide,
+    console,
+    err_console,
+    is_wide,
+    print_json,
+    print_table,
+    short_name,
+    short_value,
+)
 from broadbench.cli.progress import progress_bar
 from broadbench.data import Dataset
 from broadbench.execution.engine import MAX_JOBS, check_jobs, check_scheduler, check_timeout
@@ -364,7 +374,7 @@ def print_leaderboard(board: Leaderboard, study: RankStudy | None = None) -> Non
         "TAGP head.",
         "TAGP incl.",
         Wide("ITOP total"),
-        "LOTO CV",
+        Spare("LOTO CV"),
         Wide("LOGO CV"),
         "TAGP 95% CI",
         "TAGP setting",
