@@ -126,3 +126,18 @@ def test_every_verb_fits(capsys, store, data_dir, argv):
     if argv[:2] == ["data", "list"]:
         for t in _json(capsys, argv):
             assert t["name"] in text
+
+
+def test_a_table_too_wide_for_any_fit_is_printed_in_parts_with_its_row_labels(capsys):
+    columns = ["algorithm", "clean", *(f"sw{k:02d}" for k in range(16))]
+    rows = [[f"algo-{j}", "1.234", *(f"{k + j / 10:.3f}" for k in range(16))] for j in range(3)]
+    output.print_table("thresholds", columns, rows, caption="the caption", repeat=2)
+    text = capsys.readouterr().out
+    _assert_fits(text, ["print_table repeat"])
+    n_parts = text.count("thresholds (part")
+    assert n_parts >= 2
+    assert all(text.count(f"sw{k:02d}") == 1 for k in range(16))  # every column once, in order ...
+    assert text.index("sw03") < text.index("sw15")
+    assert text.count("algo-2") == n_parts and text.count("the caption") == 1  # ... labels in every part
+    output.print_table("thresholds", columns, rows, caption="the caption")
+    assert "(part" not in capsys.readouterr().out  # without repeat the table is printed whole

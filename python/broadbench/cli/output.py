@@ -79,19 +79,38 @@ def print_table(
     *,
     caption: str | None = None,
     footer_rows: Iterable[Sequence] = (),
+    repeat: int = 0,
 ) -> None:
     """Prints a table; unless ``--wide``, :class:`Wide` columns are left out, and so are :class:`Spare` ones
     the terminal has no room for (a row cut at the right edge would lose its last cells silently); the caption
-    names what was left out."""
+    names what was left out. A table that still does not fit is printed in parts, one below the other, each
+    repeating the first ``repeat`` columns (its row labels); with ``repeat`` 0 it is printed as it is."""
     rows, footer_rows = list(rows), list(footer_rows)
     keep = [i for i, c in enumerate(columns) if is_wide() or not isinstance(c, Wide)]
     spare = [i for i in keep if isinstance(columns[i], Spare)]
-    table = _table(title, columns, keep, rows, footer_rows, caption)
     texts = [title, caption or "", *columns, *(_cell(v) for r in rows + footer_rows for v in r)]
+
+    def table_of(cols: list[int], part_title: str = title, part_caption: str | None = None) -> Table:
+        hidden = [c.replace("\n", " ") for i, c in enumerate(columns) if i not in keep]
+        note = "; ".join(filter(None, [caption, "--wide adds " + ", ".join(hidden) if hidden else ""]))
+        return _table(part_title, columns, cols, rows, footer_rows, note if part_caption is None else part_caption)
+
+    table = table_of(keep)
     while not is_wide() and spare and not _fits(table, texts):
         keep.remove(spare.pop())
-        table = _table(title, columns, keep, rows, footer_rows, caption)
-    console.print(table)
+        table = table_of(keep)
+    if is_wide() or not repeat or _fits(table, texts):
+        console.print(table)
+        return
+    parts: list[list[int]] = []
+    for i in keep[repeat:]:
+        if parts and _fits(table_of(keep[:repeat] + parts[-1] + [i]), texts):
+            parts[-1].append(i)
+        else:
+            parts.append([i])
+    for k, part in enumerate(parts, 1):
+        last = k == len(parts)
+        console.print(table_of(keep[:repeat] + part, f"{title} (part {k} of {len(parts)})", None if last else ""))
 
 
 def _fits(table: Table, texts: list[str]) -> bool:
@@ -102,11 +121,7 @@ def _fits(table: Table, texts: list[str]) -> bool:
     return width <= console.width and rendered.count("…") <= sum(t.count("…") for t in texts)
 
 
-def _table(title: str, columns: Sequence[str], keep: list[int], rows: list, footer_rows: list, caption):
-    hidden = [c.replace("\n", " ") for i, c in enumerate(columns) if i not in keep]
-    if hidden:
-        note = "--wide adds " + ", ".join(hidden)
-        caption = f"{caption}; {note}" if caption else note
+def _table(title: str, columns: Sequence[str], keep: list[int], rows: list, footer_rows: list, caption: str):
     body = [[_cell(r[i]) for i in keep] for r in rows]
     footer = [[_cell(r[i]) for i in keep] for r in footer_rows]
     # Titles, captions and cells hold names, paths and reasons from users: text, never markup ("[/]" in a

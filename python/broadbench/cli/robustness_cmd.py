@@ -107,7 +107,7 @@ def print_robustness(result) -> None:
 
     for table in robustness_tables(result):
         rows = [["—" if v is None else v for v in row] for row in table.rows]
-        print_table(table.title, table.columns, rows, caption=table.note)
+        print_table(table.title, table.columns, rows, caption=table.note, repeat=2)
     console.print(
         f"{trials_note(result.n_trials, result.n_trials_total)}; cells computed {result.computed}, "
         f"reused {result.reused}",
