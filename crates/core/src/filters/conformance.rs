@@ -3,6 +3,7 @@
 //! sample-by-sample `update`, and non-finite input is rejected with its channel and sample index
 //! before the state changes. A new filter (a plugin-backed one too) is tested by adding one line.
 
+use super::fusion::{Fusion, FusionParams};
 use super::guo::{Guo, GuoParams};
 use super::lig::{Lig, LigParams};
 use super::madgwick::{Madgwick, MadgwickParams, MagRef};
@@ -167,5 +168,9 @@ every_filter! {
     mahony_f64: Mahony<f64> = MahonyParams { kp: 0.74, ki: 0.0012 };
     lig: Lig = LigParams::default();
     guo: Guo = GuoParams::default();
+    fusion_9d: Fusion = FusionParams::default();
+    fusion_6d: Fusion = FusionParams { magnetometer: false, ..FusionParams::default() };
+    // A gain above Fusion's start-up gain ends start-up at once: rejection and recovery then act.
+    fusion_recovery: Fusion = FusionParams { gain: 12.0, acceleration_rejection: 1.0, magnetic_rejection: 1.0, rejection_timeout: 0.2, ..FusionParams::default() };
     c_plugin: crate::plugin::CFilter = crate::plugin::tests::madgwick_params();
 }

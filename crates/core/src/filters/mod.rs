@@ -6,10 +6,11 @@
 //! (e.g. a Kalman filter in `guo.rs`) gets grid search and the fused metric by implementing it.
 //!
 //! The x-io filters (Madgwick, Mahony) work in a north-west-up earth frame; they convert at the
-//! boundary with [`NWU_TO_ENU`].
+//! boundary with [`NWU_TO_ENU`]. x-io's Fusion runs in its own ENU convention.
 
 #[cfg(test)]
 mod conformance;
+pub mod fusion;
 pub mod guo;
 pub mod kf;
 pub mod lig;
