@@ -55,6 +55,23 @@ def lig_grid(
     trials: list[_GridTrial], settings: npt.NDArray[np.float64], threads: int | None = None
 ) -> npt.NDArray[np.float64]: ...
 
+# x-io Fusion AHRS (crates/py/src/fusion.rs). Variants: 9D|6D; settings rows (gain, acceleration_rejection,
+# magnetic_rejection, rejection_timeout).
+def fusion(
+    gyr: npt.NDArray[np.float64],
+    acc: npt.NDArray[np.float64],
+    mag: npt.NDArray[np.float64],
+    rate: float,
+    gain: float,
+    acceleration_rejection: float,
+    magnetic_rejection: float,
+    rejection_timeout: float,
+    variant: str = "9D",
+) -> npt.NDArray[np.float64]: ...
+def fusion_grid(
+    trials: list[_GridTrial], settings: npt.NDArray[np.float64], variant: str = "9D", threads: int | None = None
+) -> npt.NDArray[np.float64]: ...
+
 # x-io Madgwick / Mahony (crates/py/src/lib.rs). Variants: madgwick xio|fixed|fixed64, mahony xio|f64;
 # isa: auto|avx512|avx2|portable|scalar. Grid outputs are (S, T, 3) RMSE in rad.
 def madgwick(

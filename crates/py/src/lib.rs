@@ -11,6 +11,7 @@ use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyRe
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
+mod fusion;
 mod kalman;
 mod plugin;
 
@@ -420,6 +421,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(kalman::lig, m)?)?;
     m.add_function(wrap_pyfunction!(kalman::guo_grid, m)?)?;
     m.add_function(wrap_pyfunction!(kalman::lig_grid, m)?)?;
+    m.add_function(wrap_pyfunction!(fusion::fusion, m)?)?;
+    m.add_function(wrap_pyfunction!(fusion::fusion_grid, m)?)?;
     m.add_function(wrap_pyfunction!(plugin::plugin_grid, m)?)?;
     m.add_function(wrap_pyfunction!(plugin::plugin_run, m)?)?;
     m.add("PLUGIN_ABI_VERSION", broadbench_core::plugin::ABI_VERSION)?;
