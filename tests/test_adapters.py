@@ -7,14 +7,13 @@ filters reach) cannot pass with a wrong conversion."""
 from __future__ import annotations
 
 import ahrs.filters
-import imufusion
 import numpy as np
 import pytest
 import riann
 import vqf
 
 from broadbench.algorithms import get
-from broadbench.algorithms.adapters import ahrs_filters, fusion, riann_nn
+from broadbench.algorithms.adapters import ahrs_filters, riann_nn
 from broadbench.algorithms.adapters._common import require
 from broadbench.errors import SelectionError
 from broadbench.frames import EarthFrame, quat_conj
@@ -72,62 +71,10 @@ def test_six_d_variants_are_flagged():
     algo = get("vqf")
     assert algo.heading_meaningless("6D") and algo.heading_meaningless("6D-no-rest-bias")
     assert not algo.heading_meaningless("9D") and not algo.heading_meaningless()
-    assert get("riann").heading_meaningless() and get("fusion").heading_meaningless("6D")
+    assert get("riann").heading_meaningless()
     assert not get(
         "strapdown"
     ).heading_meaningless()  # gyro-only from the true start: heading drifts but means something
-
-
-# --- imufusion -----------------------------------------------------------------------------------
-
-
-def test_fusion_equals_the_library_with_converted_units(small02):
-    ahrs = imufusion.Ahrs()
-    s = imufusion.AhrsSettings()
-    s.sample_rate, s.convention, s.gain = small02.rate, imufusion.CONVENTION_ENU, 0.3
-    s.acceleration_rejection, s.magnetic_rejection, s.rejection_timeout = 10.0, 10.0, 5.0
-    ahrs.set_settings(s)
-    direct = np.empty((small02.n_samples, 4))
-    for k in range(small02.n_samples):
-        ahrs.update(np.degrees(small02.gyr[k]), small02.acc[k] / 9.80665, small02.mag[k])
-        direct[k] = ahrs.get_quaternion()
-    np.testing.assert_array_equal(get("fusion").estimate(small02, "9D", gain=0.3), direct)
-
-
-def test_fusion_sets_the_convention_the_constructor_ignores():
-    # The library bug the adapter works around: the keyword is accepted and dropped.
-    assert imufusion.AhrsSettings(convention=imufusion.CONVENTION_ENU).convention == imufusion.CONVENTION_NWU
-    s = fusion.settings(imufusion, 285.0, {p.name: p.default for p in get("fusion").params})
-    assert s.convention == imufusion.CONVENTION_ENU and s.sample_rate == pytest.approx(285.0)
-
-
-def test_fusion_rejection_timeout_is_in_seconds():
-    # The unit the adapter documents: a constant 46° accelerometer error is rejected for exactly
-    # rejection_timeout seconds at the configured sample rate, then recovery forces it back in.
-    for rate, timeout in ((100.0, 1.0), (50.0, 2.0)):
-        s = fusion.settings(
-            imufusion,
-            rate,
-            {"gain": 0.5, "acceleration_rejection": 10.0, "magnetic_rejection": 0.0, "rejection_timeout": timeout},
-        )
-        ahrs = imufusion.Ahrs()
-        ahrs.set_settings(s)
-        for _ in range(int(4 * rate)):  # past the 3 s start-up ramp
-            ahrs.update_no_magnetometer(np.zeros(3), np.array([0.0, 0.0, 1.0]))
-        tilted = np.array([0.0, np.sin(0.8), np.cos(0.8)])
-        ignored = 0
-        while True:
-            ahrs.update_no_magnetometer(np.zeros(3), tilted)
-            if not ahrs.get_internal_states().accelerometer_ignored:
-                break
-            ignored += 1
-        assert ignored == int(rate * timeout)
-
-
-def test_fusion_error_is_plausible(trial02):
-    r = rmse(get("fusion").estimate(trial02, "9D"), trial02)
-    assert r.total < 5.0 and r.inclination < 2.0, r  # measured 1.71° / 0.71°
-    assert rmse(get("fusion").estimate(trial02, "6D"), trial02).inclination < 2.0
 
 
 # --- ahrs ----------------------------------------------------------------------------------------

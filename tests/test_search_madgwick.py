@@ -137,11 +137,11 @@ def test_the_demo_leaderboard_of_every_builtin(dataset):
     from broadbench.search.leaderboard import builtin_algorithms, default_targets, leaderboard
 
     names = builtin_algorithms()
-    assert {"madgwick", "mahony", "guo", "lig", "strapdown", "triad"} <= set(names)
-    assert not any(n.startswith(("vqf", "ahrs", "fusion", "riann")) for n in names)
+    assert {"madgwick", "mahony", "guo", "lig", "fusion", "strapdown", "triad"} <= set(names)
+    assert not any(n.startswith(("vqf", "ahrs", "riann")) for n in names)
     # Every adapter whose library is installed (the dev extras install them all) joins the default board;
     # the slow pure-Python ones only when asked for.
-    fast = {"vqf", "vqf-basic", "vqf-offline", "fusion"}
+    fast = {"vqf", "vqf-basic", "vqf-offline"}
     slow = {"riann", "ahrs-madgwick", "ahrs-mahony", "ahrs-ekf", "ahrs-aqua"}
     assert set(default_targets()) == set(names) | fast
     assert set(default_targets(include_slow=True)) == set(names) | fast | slow

@@ -13,6 +13,7 @@ from broadbench.algorithms.spec import Algorithm, Param
 from broadbench.algorithms import baselines as _baselines  # noqa: F401  (registration side effect)
 from broadbench.algorithms import adapters as _adapters  # noqa: F401  (registration side effect)
 from broadbench.algorithms import kalman as _kalman  # noqa: F401  (registration side effect)
+from broadbench.algorithms import fusion as _fusion  # noqa: F401  (registration side effect)
 from broadbench.algorithms import complementary as _complementary  # noqa: F401  (registration side effect)
 # isort: on
 

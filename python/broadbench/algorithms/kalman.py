@@ -43,7 +43,7 @@ def kernel_trials(trials) -> list[tuple]:
     return [(t.gyr, t.acc, t.mag, t.opt_quat, t.movement, t.rate) for t in trials]
 
 
-def _settings_array(settings: list[dict], order: tuple[str, ...]) -> np.ndarray:
+def settings_array(settings: list[dict], order: tuple[str, ...]) -> np.ndarray:
     return np.ascontiguousarray([[s[name] for name in order] for s in settings], dtype=np.float64).reshape(
         -1, len(order)
     )
@@ -58,11 +58,11 @@ def lig(trial, variant: str, params: dict) -> np.ndarray:
 
 
 def guo_grid(trials, variant: str, settings: list[dict]) -> np.ndarray:
-    return _core.guo_grid(kernel_trials(trials), _settings_array(settings, GUO_ORDER))
+    return _core.guo_grid(kernel_trials(trials), settings_array(settings, GUO_ORDER))
 
 
 def lig_grid(trials, variant: str, settings: list[dict]) -> np.ndarray:
-    return _core.lig_grid(kernel_trials(trials), _settings_array(settings, LIG_ORDER))
+    return _core.lig_grid(kernel_trials(trials), settings_array(settings, LIG_ORDER))
 
 
 # --- NumPy references ----------------------------------------------------------------------------

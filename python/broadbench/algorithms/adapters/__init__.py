@@ -7,6 +7,6 @@ real trials. The libraries are optional (``pip install broadbench[adapters]``): 
 register, and running one whose library is missing is a one-line error saying what to install.
 """
 
-from broadbench.algorithms.adapters import ahrs_filters, fusion, riann_nn, vqf_filters
+from broadbench.algorithms.adapters import ahrs_filters, riann_nn, vqf_filters
 
-__all__ = ["ahrs_filters", "fusion", "riann_nn", "vqf_filters"]
+__all__ = ["ahrs_filters", "riann_nn", "vqf_filters"]
