@@ -238,6 +238,7 @@ def peers(data_dir: str) -> list[dict]:
     runs = {
         "broadbench madgwick xio (Rust, one run → (N,4))": lambda: get("madgwick").estimate(t, "xio", beta=0.1),
         "broadbench mahony xio (Rust, one run → (N,4))": lambda: get("mahony").estimate(t, "xio"),
+        "broadbench fusion 9D (Rust, one run → (N,4))": lambda: get("fusion").estimate(t, "9D"),
     }
     try:
         import vqf

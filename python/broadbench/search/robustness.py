@@ -91,8 +91,8 @@ def standard_suite() -> list[Sweep]:
 
 def suite_targets(names: Sequence[str] | None = None) -> tuple[list[str], list[str]]:
     """The standard suite's algorithms (given ``names``, else every default leaderboard target not
-    marked slow, each followed by its :data:`SUITE_VARIANTS`) and those of them re-tuned per level: the
-    built-in Rust filters with parameters."""
+    marked slow, each followed by its :data:`SUITE_VARIANTS`) and those of them re-tuned per level: the ones
+    with a grid in :data:`STANDARD_RETUNE`."""
     from broadbench.search.leaderboard import default_targets
 
     if names:
@@ -119,7 +119,7 @@ STANDARD_RETUNE = {
     "lig": ["c_a=0.5,0.755,0.9"],
     "guo": ["sigma_acc=0.001,0.0037,0.014"],
 }
-"""Re-tuning grids of the standard suite for the built-in Rust filters: Madgwick's paper grid (30) and a
+"""Re-tuning grids of the standard suite for the paper's four filters (Rust): Madgwick's paper grid (30) and a
 coarser Mahony grid (Kp step 0.1 × Ki off or at the paper's 0.0012; the fused lane kernels run these in
 about a second per level), and three values of the parameter LIG and GUO are most sensitive to (their
 Kalman kernels run one setting at a time, ~30× slower per setting), the others at their defaults, so the
