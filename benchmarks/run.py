@@ -29,7 +29,7 @@ from broadbench import _core, trials_note
 from broadbench.algorithms import get
 from broadbench.algorithms.complementary import BETA_GRID, KI_GRID, KP_GRID, madgwick_grid, mahony_grid
 from broadbench.algorithms.numba_plugin import SETTINGS_PER_BLOCK
-from broadbench.cli.output import print_table
+from broadbench.cli.output import print_table, set_wide
 from broadbench.data import Dataset
 from broadbench.evaluation import evaluate_grid, expand_grid
 from broadbench.metrics import trial_rmse
@@ -596,6 +596,16 @@ def _c_complementary(trials) -> list[dict]:
     return rows
 
 
+def section(label: str, fn, *args):
+    """Runs one part of the benchmark, saying on stderr when it starts and how long it took (the whole run
+    takes many minutes)."""
+    print(f"bench: {label} ...", file=sys.stderr, flush=True)
+    start = time.perf_counter()
+    out = fn(*args)
+    print(f"bench: {label} done in {time.perf_counter() - start:.0f} s", file=sys.stderr, flush=True)
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=Path, help="also write the rows as JSON")
@@ -604,17 +614,19 @@ def main() -> None:
     args = parser.parse_args()
     ds = Dataset.open(args.data)
     trials = ds.trials()
-    rows = kernel_rates(trials, args.quick)
-    grid_rows, walls = grid_walls(str(ds.root), args.quick)
-    rows += grid_rows + search_overhead(str(ds.root), args.quick)
-    rows += baseline(str(ds.root), walls, args.quick) + peers(str(ds.root))
-    rows += numba_plugin_rows(str(ds.root), args.quick)
-    rows += c_plugin_rows(str(ds.root), args.quick)
+    root = str(ds.root)
+    rows = section("(a) kernel rates", kernel_rates, trials, args.quick)
+    grid_rows, walls = section("(b) paper grids", grid_walls, root, args.quick)
+    rows += grid_rows + section("(b) end-to-end searches", search_overhead, root, args.quick)
+    rows += section("(c) baseline", baseline, root, walls, args.quick) + section("(d) peers", peers, root)
+    rows += section("(e) numba plugins", numba_plugin_rows, root, args.quick)
+    rows += section("(e) C plugins", c_plugin_rows, root, args.quick)
     load = os.getloadavg()
     machine = (
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, lane ISA {_core.cpu_isa()}; "
         f"load average {load[0]:.1f} at the start of the run — a shared machine, so wall-clock numbers vary"
     )
+    set_wide(True)  # a benchmark report is read whole: notes and overheads unabbreviated, piped or not
     print_table(
         "broadbench benchmark (make bench)",
         ["item", "what", "mode", "value", "unit", "ratio / note", "overhead"],
