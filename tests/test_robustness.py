@@ -4,6 +4,7 @@ the report rebuilt from the store, and the CLI."""
 from __future__ import annotations
 
 import json
+import math
 import re
 
 import numpy as np
@@ -18,6 +19,7 @@ from broadbench.execution import run_grid
 from broadbench.metrics import Metric, Rmse
 from broadbench.reports import build_report
 from broadbench.search.robustness import (
+    STANDARD_RETUNE,
     Curve,
     Point,
     Sweep,
@@ -209,6 +211,17 @@ def test_standard_suite_runs_vqf_without_rest_bias_estimation_beside_vqf():
     targets, retuned = suite_targets()
     assert targets[targets.index("vqf") + 1] == "vqf@9D-no-rest-bias" and "vqf" not in retuned
     assert suite_targets(["vqf"]) == (["vqf"], [])  # named algorithms are run as named
+
+
+def test_standard_suite_retunes_every_builtin_rust_filter_on_a_valid_grid():
+    from broadbench.algorithms import algorithm_names, get
+    from broadbench.search.grid import resolve_grid
+
+    tunable_rust = {n for n in algorithm_names() if get(n).runs_in == "rust" and get(n).params}
+    assert tunable_rust <= set(STANDARD_RETUNE), tunable_rust - set(STANDARD_RETUNE)
+    for name, items in STANDARD_RETUNE.items():
+        grid = resolve_grid(get(name), items)  # names and values checked against the parameters' bounds
+        assert 2 <= math.prod(len(v) for v in grid.values()) <= 120, name  # a re-tune, sized for minutes in all
 
 
 def test_cli_json_and_one_line_errors(tmp_path, capsys, data_dir):

@@ -118,12 +118,14 @@ STANDARD_RETUNE = {
     "mahony": ["Kp=0.1:2.0:0.1", "Ki=0,0.0012"],
     "lig": ["c_a=0.5,0.755,0.9"],
     "guo": ["sigma_acc=0.001,0.0037,0.014"],
+    "fusion": ["gain=0.05,0.15,0.5", "acceleration_rejection=90", "magnetic_rejection=70", "rejection_timeout=240"],
 }
-"""Re-tuning grids of the standard suite for the paper's four filters (Rust): Madgwick's paper grid (30) and a
+"""Re-tuning grids of the standard suite for the built-in (Rust) filters: Madgwick's paper grid (30) and a
 coarser Mahony grid (Kp step 0.1 × Ki off or at the paper's 0.0012; the fused lane kernels run these in
-about a second per level), and three values of the parameter LIG and GUO are most sensitive to (their
-Kalman kernels run one setting at a time, ~30× slower per setting), the others at their defaults, so the
-suite fits in minutes on two cores."""
+about a second per level), and three values of the parameter LIG, GUO and Fusion are most sensitive to
+(their kernels run one setting at a time, ~30× slower per setting), the others at their defaults — Fusion's
+rejections at the wide angles and long timeout its TAGP search settles on instead, since its defaults (10°,
+10°, 5 s) reject far more than any setting the search keeps — so the suite fits in minutes on two cores."""
 
 
 # -- results -----------------------------------------------------------------------------------------
