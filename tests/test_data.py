@@ -157,13 +157,17 @@ def test_decoded_trial_cache(tmp_path, data_dir, monkeypatch):
     src = tmp_path / "t.hdf5"
     shutil.copy(data_dir / "data_hdf5" / "07_undisturbed_fast_rotation_B.hdf5", src)
     fresh = load_trial(src)
-    entries = list((tmp_path / "cache").glob("*.npz"))
+    entries = list((tmp_path / "cache").glob("*.trial"))
     assert len(entries) == 1
     cached = load_trial(src)
     for field in ("gyr", "acc", "mag", "opt_quat", "opt_pos", "movement"):
         np.testing.assert_array_equal(getattr(cached, field), getattr(fresh, field), err_msg=field)
         assert getattr(cached, field).dtype == getattr(fresh, field).dtype
     assert (cached.rate, cached.file_hash, cached.description) == (fresh.rate, fresh.file_hash, fresh.description)
+    assert not cached.gyr.flags.writeable  # a view of the mapped entry: nothing can write into the cache
+    whole = entries[0].read_bytes()
+    entries[0].write_bytes(whole[: len(whole) // 2])  # truncated: its arrays would run past the end
+    np.testing.assert_array_equal(load_trial(src).gyr, fresh.gyr)
     entries[0].write_bytes(b"damaged")
     np.testing.assert_array_equal(load_trial(src).gyr, fresh.gyr)
     # Replacing the file (new size and mtime) must not serve the old arrays.

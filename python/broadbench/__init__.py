@@ -4,12 +4,21 @@ Data flows one way: ``data`` → ``algorithms`` → ``evaluation`` / ``search`` 
 Conventions (see :mod:`broadbench.frames`): SI units, quaternions ``[w, x, y, z]``, sensor-to-ENU.
 """
 
-from importlib.metadata import PackageNotFoundError, version
 
-try:
-    __version__ = version("broadbench")
-except PackageNotFoundError:  # running from a source tree without installation
-    __version__ = "0.0.0+unknown"
+def __getattr__(name: str) -> str:
+    # The installed version is read on first use: importlib.metadata costs a tenth of a second of every
+    # command's start-up, and most commands never print it.
+    if name != "__version__":
+        raise AttributeError(f"module 'broadbench' has no attribute {name!r}")
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        value = version("broadbench")
+    except PackageNotFoundError:  # running from a source tree without installation
+        value = "0.0.0+unknown"
+    globals()["__version__"] = value
+    return value
+
 
 N_TRIALS_TOTAL = 39
 """Number of trials in the full BROAD dataset; aggregates on fewer say "N of 39 trials"."""

@@ -12,7 +12,7 @@ import typer
 from rich.text import Text
 from typer.core import TyperCommand, TyperGroup
 
-from broadbench import __version__
+import broadbench
 from broadbench.cli.options import error_line
 from broadbench.cli.output import err_console, set_wide
 from broadbench.errors import BroadbenchError
@@ -105,7 +105,7 @@ _USAGE_ERRORS: tuple[type[Any], ...] = (
 def _print_version(value: bool) -> None:
     # Eager, so it answers before the group asks for a command.
     if value:
-        typer.echo(f"broadbench {__version__}")
+        typer.echo(f"broadbench {broadbench.__version__}")
         raise typer.Exit()
 
 
