@@ -53,7 +53,8 @@ from broadbench.frames import _TO_ENU, EarthFrame, quat_conj, quat_mul
 EXTRA_HINT = "pip install 'broadbench[numba]'"
 SETTINGS_PER_BLOCK = 2
 """Settings one driver call steps side by side on one trial (independent dependency chains). Four ran
-as fast as two (77 against 79 ns a Madgwick step) and took 0.6 s longer to compile."""
+as fast as two (77 against 79 ns a Madgwick step) and took 0.6 s longer to compile; one compiled ~0.25 s
+of CPU faster and stepped 13 % slower, which a 30-setting search loses again on its two cores."""
 UNIT_TOL = 1e-2  # as evaluation.check_estimate
 
 _ATTR = "__broadbench_algorithm__"
@@ -73,10 +74,12 @@ for _part in {qualname!r}.split("."):
 
 
 def _jit(f):
-    # Plain Python functions are compiled here; the user's own @njit functions are used as they are.
+    # Plain Python functions are compiled here, called only from the functions below: without the Python
+    # and C entry points numba would otherwise build for each. The user's own @njit functions are used as
+    # they are.
     if isinstance(f, numba.core.dispatcher.Dispatcher):
         return f
-    return numba.njit(nogil=True, error_model="numpy")(f)
+    return numba.njit(nogil=True, error_model="numpy", no_cpython_wrapper=True, no_cfunc_wrapper=True)(f)
 
 
 _init = _jit(_obj.init)
@@ -86,8 +89,8 @@ S = {state_size}
 _A1 = "{t}[::1]"
 _A2 = "{t}[:, ::1]"
 _SIG_GRID = (
-    "void(" + _A2 + ", {t}, " + _A1 + ", " + _A2 + ", " + _A2 + ", " + _A2
-    + ", float64[:, ::1], boolean[::1], float64[:, ::1], int64[::1])"
+    "void({t}, " + _A1 + ", " + _A2 + ", " + _A2 + ", " + _A2 + ", float64[:, ::1], boolean[::1], int64, "
+    + ", ".join([_A1] * (2 * {lanes} + 3)) + ", float64[:, ::1], int64[::1])"
 )
 
 
@@ -109,18 +112,15 @@ def trajectory(params, rate, q0, gyr, acc, mag, out):
             out[k, i] = state[i]
 
 
-@numba.njit(_SIG_GRID, nogil=True, cache=True, error_model="numpy")
-def grid(params, rate, q0, gyr, acc, mag, ref, valid, out, bad):
-    """Up to {lanes} settings (rows of params) on one trial, stepped side by side sample by sample (one
-    state per lane, written out: array views made inside the loop cost reference counting): per
-    setting the RMSE [total, heading, inclination] in rad into out, -1 or the first bad sample into bad."""
-    m = params.shape[0]
+@numba.njit(_SIG_GRID, nogil=True, cache=True, error_model="numpy", no_cfunc_wrapper=True)
+def grid(rate, q0, gyr, acc, mag, ref, valid, m, {lane_args}, g, a, h, out, bad):
+    """Up to {lanes} settings (m of them; state s{{j}} zeroed, parameters p{{j}}) on one trial, stepped side
+    by side sample by sample (g, a, h: the sample's three vectors; the caller allocates every array, so
+    that no NumPy allocation needs compiling here): per setting the squared errors [total, heading,
+    inclination] summed over the valid samples into out, the first bad sample into bad (-1 on entry)."""
     n = gyr.shape[0]
-    g, a, h = np.empty(3, T), np.empty(3, T), np.empty(3, T)
 {lane_setup}
-    sums = np.zeros(({lanes}, 3))
     dt = T(1.0) / rate
-    count = 0
     for k in range(n):
         for i in range(3):
             g[i], a[i], h[i] = gyr[k, i], acc[k, i], mag[k, i]
@@ -128,19 +128,14 @@ def grid(params, rate, q0, gyr, acc, mag, ref, valid, out, bad):
 {lane_init}
 {lane_step}
         use = valid[k]
-        count += use
         rw, rx, ry, rz = ref[k, 0], -ref[k, 1], -ref[k, 2], -ref[k, 3]
 {lane_score}
-    for j in range(m):
-        for i in range(3):
-            out[j, i] = math.sqrt(sums[j, i] / count) if count > 0 else math.nan
+{lane_out}
 '''
 
 
-_LANE_SETUP = """\
-    s{j} = np.zeros(S, T)
-    p{j} = params[min({j}, m - 1)].copy()
-    bad[min({j}, m - 1)] = -1"""
+_LANE_SETUP = "    t{j}0 = t{j}1 = t{j}2 = 0.0"
+_LANE_OUT = "    out[{j}, 0], out[{j}, 1], out[{j}, 2] = t{j}0, t{j}1, t{j}2"
 _LANE_INIT = "            _init(s{j}, p{j}, rate, q0, g, a, h)"
 _LANE_STEP = "        _step(s{j}, p{j}, dt, g, a, h)"
 _LANE_SCORE = """\
@@ -161,9 +156,9 @@ _LANE_SCORE = """\
             e0 = 2.0 * math.atan2(v, ew)
             e1 = 2.0 * math.atan2(abs(ez), ew)
             e2 = 2.0 * math.atan2(xy, wz)
-            sums[{j}, 0] += e0 * e0
-            sums[{j}, 1] += e1 * e1
-            sums[{j}, 2] += e2 * e2"""
+            t{j}0 += e0 * e0
+            t{j}1 += e1 * e1
+            t{j}2 += e2 * e2"""
 
 
 def _lanes(template: str, guard: str, **fmt) -> str:
@@ -216,7 +211,9 @@ def _driver_source(label: str, module: str, qualname: str, dtype: str, state_siz
         t=dtype,
         state_size=state_size,
         lanes=SETTINGS_PER_BLOCK,
+        lane_args=", ".join(f"s{j}, p{j}" for j in range(SETTINGS_PER_BLOCK)),
         lane_setup=_lanes(_LANE_SETUP, ""),
+        lane_out=_lanes(_LANE_OUT, "    if m > {j}:"),
         lane_init=_lanes(_LANE_INIT, "            if m > {j}:"),
         lane_step=_lanes(_LANE_STEP, "        if m > {j}:"),
         lane_score=_lanes(_LANE_SCORE, "        if m > {j}:", lo=repr(lo), hi=repr(hi)),
@@ -383,7 +380,7 @@ class NumbaFilter:
             valid = np.ascontiguousarray(np.asarray(t.movement, dtype=bool) & np.isfinite(ref).all(axis=1))
             ref = np.where(np.isfinite(ref), ref, 0.0)
             ref = np.ascontiguousarray(quat_mul(quat_conj(_TO_ENU[self.frame]), ref))
-            prepared.append((rate, q0, gyr, acc, mag, ref, valid))
+            prepared.append((rate, q0, gyr, acc, mag, ref, valid, int(valid.sum())))
         # Longest trials first, so that the pool does not end waiting on one long block.
         order = sorted(range(len(trials)), key=lambda j: -len(prepared[j][2]))
         blocks = [
@@ -406,11 +403,15 @@ class NumbaFilter:
         return out, reasons
 
     def _run_block(self, driver, vectors, rows, j, prepared, out, reasons) -> None:
-        rate, q0, gyr, acc, mag, ref, valid = prepared
-        res = np.empty((len(rows), 3))
-        bad = np.empty(len(rows), dtype=np.int64)
+        rate, q0, gyr, acc, mag, ref, valid, count = prepared
+        sums = np.empty((len(rows), 3))
+        bad = np.full(len(rows), -1, dtype=np.int64)
+        lanes = []  # state and parameters per lane; lanes past the block's rows are not stepped
+        for i in range(SETTINGS_PER_BLOCK):
+            lanes += [np.zeros(self.state_size, self.dtype), vectors[rows[min(i, len(rows) - 1)]].copy()]
+        imu = np.empty((3, 3), self.dtype)
         try:
-            driver.grid(np.ascontiguousarray(vectors[rows]), rate, q0, gyr, acc, mag, ref, valid, res, bad)
+            driver.grid(rate, q0, gyr, acc, mag, ref, valid, len(rows), *lanes, *imu, sums, bad)
         except Exception as e:  # noqa: BLE001  (raised in the user's step: retry alone, fail only its cells)
             if len(rows) > 1:
                 for r in rows:
@@ -422,4 +423,4 @@ class NumbaFilter:
             if bad[i] >= 0:
                 reasons[(r, j)] = f"quaternion is NaN/Inf or not of unit norm at sample {int(bad[i])}"
             else:
-                out[r, j] = res[i]
+                out[r, j] = np.sqrt(sums[i] / count) if count else np.nan
