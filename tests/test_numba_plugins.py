@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 import textwrap
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -50,6 +51,21 @@ def test_plugin_matches_the_builtin_filter_on_every_trial(plugin, dataset):
     np.testing.assert_array_equal(
         get(plugin).estimate(t, **settings[1]), get(builtin).estimate(t, variant, **settings[1])
     )
+
+
+def test_read_only_trials_run_as_writable_ones(dataset):
+    # The trial cache hands out read-only views of its mapped entries; the driver only reads them.
+    def copied(t, writeable):
+        arrays = {f: getattr(t, f).copy() for f in ("gyr", "acc", "mag", "opt_quat", "movement")}
+        for a in arrays.values():
+            a.flags.writeable = writeable
+        return replace(t, **arrays)
+
+    trials = dataset.trials("2,3")
+    settings = [{"beta": 0.1}, {"beta": 0.3}, {"beta": 0.5}]
+    grids = [evaluate_grid([copied(t, w) for t in trials], "numba-madgwick", settings) for w in (False, True)]
+    assert all((g.status == "ok").all() for g in grids)
+    np.testing.assert_array_equal(grids[0].rmse_deg, grids[1].rmse_deg)
 
 
 def test_failures_are_cells_and_results_resume(dataset, tmp_path):

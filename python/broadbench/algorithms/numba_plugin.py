@@ -86,11 +86,16 @@ _init = _jit(_obj.init)
 _step = _jit(_obj.step)
 T = np.{dtype}
 S = {state_size}
-_A1 = "{t}[::1]"
-_A2 = "{t}[:, ::1]"
-_SIG_GRID = (
-    "void({t}, " + _A1 + ", " + _A2 + ", " + _A2 + ", " + _A2 + ", float64[:, ::1], boolean[::1], int64, "
-    + ", ".join([_A1] * (2 * {lanes} + 3)) + ", float64[:, ::1], int64[::1])"
+
+
+def _in(dtype, ndim):
+    # Read-only, as the trial cache maps its arrays; writable arrays convert to it when called.
+    return numba.types.Array(dtype, ndim, "C", readonly=True)
+
+
+_SIG_GRID = numba.void(
+    numba.{t}, _in(numba.{t}, 1), *[_in(numba.{t}, 2)] * 3, _in(numba.float64, 2), _in(numba.boolean, 1),
+    numba.int64, *[numba.{t}[::1]] * (2 * {lanes} + 3), numba.float64[:, ::1], numba.int64[::1],
 )
 
 
