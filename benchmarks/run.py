@@ -140,12 +140,17 @@ def grid_walls(data_dir: str, quick: bool) -> tuple[list[dict], dict]:
 def _search_cli(exe: str, name: str, data_dir: str, store: Path | None = None) -> tuple[bool, float, float, str]:
     """One ``broadbench search NAME --variant xio`` on ``store`` (default: a fresh one): (ok, wall s, CPU s
     of the process and its threads, stderr tail)."""
+    return _run_search([exe, "search", name, "--variant", "xio", "--data", data_dir], store)
+
+
+def _run_search(cmd: list[str], store: Path | None = None) -> tuple[bool, float, float, str]:
+    """``cmd --store STORE --json`` (default: a fresh store): (ok, wall s, CPU s of the process and its
+    threads, stderr tail)."""
     with tempfile.TemporaryDirectory() as tmp:
         path = store or Path(tmp) / "s.sqlite"
-        cmd = [exe, "search", name, "--variant", "xio", "--data", data_dir, "--store", str(path)]
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
-        proc = subprocess.run([*cmd, "--json"], check=False, capture_output=True, text=True)
+        proc = subprocess.run([*cmd, "--store", str(path), "--json"], check=False, capture_output=True, text=True)
         wall = time.perf_counter() - start
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -365,32 +370,21 @@ def numba_plugin_rows(data_dir: str, quick: bool) -> list[dict]:
     key = get(ref).grid_kernel.plugin.key
     from broadbench.algorithms.numba_plugin import cache_root
 
+    cpu: dict[str, float] = {}
     for cache in ("cold", "warm"):
         if cache == "cold":  # this plugin's driver and machine code removed: compiled in the run
             for f in [*cache_root().glob(f"bb_numba_{key}*"), *cache_root().glob(f"__pycache__/bb_numba_{key}*")]:
                 f.unlink()
-        with tempfile.TemporaryDirectory() as tmp:
-            cmd = [
-                exe,
-                "search",
-                ref,
-                "--grid",
-                "beta=0.01:0.30:0.01",
-                "--data",
-                data_dir,
-                "--store",
-                str(Path(tmp) / "s.sqlite"),
-                "--json",
-            ]
-            start = time.perf_counter()
-            proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-            wall = time.perf_counter() - start
+        cmd = [exe, "search", ref, "--grid", "beta=0.01:0.30:0.01", "--data", data_dir]
+        ok, wall, cpu[cache], err = _run_search(cmd)
+        # CPU time holds on a loaded machine; cold minus warm is what the compile costs.
+        compile_cpu = f"; compile {cpu['cold'] - cpu['warm']:.2f} s CPU" if cache == "warm" else ""
         row(
             "broadbench search <numba Madgwick> 30 β",
             f"end to end, fresh store, {cache} compile cache",
-            wall if proc.returncode == 0 else float("nan"),
+            wall if ok else float("nan"),
             "s wall",
-            "" if proc.returncode == 0 else f"failed: {proc.stderr.strip()[-80:]}",
+            f"{cpu[cache]:.2f} s CPU{compile_cpu}" if ok else f"failed: {err}",
         )
     rows += _threads_vs_processes(trials)
     rows += _complementary_tiers(trials)
