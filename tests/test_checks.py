@@ -95,3 +95,43 @@ def test_unknown_unreadable_and_missing_files_are_one_line_errors(tmp_path):
         read_arrays(tmp_path / "junk.npz", "estimates")
     with pytest.raises(DataError, match=r"nope\.h5: file not found"):
         read_arrays(tmp_path / "nope.h5", "recording")
+
+
+def _reference_estimate_check(q: np.ndarray) -> None:
+    """What check_estimate did before its one-pass clearance: both full checks on every estimate."""
+    checks.finite(q, "estimate for t", "w")
+    checks.unit_norm(q, "estimate for t", "w", tol=checks.ESTIMATE_NORM_TOL, hint="give unit quaternions, w first")
+
+
+def _outcome(check, q) -> str:
+    try:
+        check(q)
+    except DataError as e:
+        return str(e)
+    return "passed"
+
+
+@given(st.integers(1, 60), st.data())
+@settings(max_examples=300, deadline=None)
+def test_estimate_check_decides_as_the_full_checks(n, data):
+    # Norms at and a few ulp around the tolerance, NaN/Inf rows, and finite values whose squares
+    # overflow: check_estimate's one-pass clearance must never pass what the full checks refuse, nor
+    # change the sample or norm its error names.
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    tol = checks.ESTIMATE_NORM_TOL
+    edges = [1 - tol, 1 + tol, *np.nextafter(1 + tol, [0, 2]), *np.nextafter(1 - tol, [0, 2]), 1 + 2 * tol]
+    for k in data.draw(st.sets(st.integers(0, n - 1), max_size=3)):
+        q[k] *= data.draw(st.sampled_from([*edges, np.nan, np.inf, 1e200]))
+    trial = type("T", (), {"name": "t", "n_samples": n})()
+    assert _outcome(lambda a: checks.check_estimate(a, trial, "w"), q) == _outcome(_reference_estimate_check, q)
+
+
+def test_clearly_unit_clears_unit_rows_and_nothing_else():
+    q = np.tile([0.5, 0.5, 0.5, 0.5], (4, 1))
+    assert checks.clearly_unit(q, 1e-2) and checks.clearly_unit(q[:0], 1e-2)
+    for bad in (np.nan, np.inf, 1e200, 1.0 + 1e-2):
+        q2 = q.copy()
+        q2[2] *= bad
+        assert not checks.clearly_unit(q2, 1e-2)

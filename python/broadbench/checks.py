@@ -108,11 +108,31 @@ def rate(value, where: str | None, subject: str = "sampling_rate", *, hint: str 
     return value
 
 
+ESTIMATE_NORM_TOL = 1e-2
+_CLEAR_MARGIN = 1e-9
+"""Relative room :func:`clearly_unit` leaves inside the tolerance: far more than the few ulp by which its
+sums of squares may differ from :func:`unit_norm`'s norms, so whatever it clears, unit_norm passes too."""
+
+
+def clearly_unit(q: np.ndarray, tol: float) -> bool:
+    """True when every row of the (N, 4) ``q`` is finite with a norm inside ``1 ± tol`` by a margin: one
+    pass over the squared norms (a NaN or Inf makes its row's sum non-finite, and min/max NaN), without
+    the temporaries of :func:`finite` and :func:`unit_norm`. False decides nothing: those then judge."""
+    if not len(q):
+        return True
+    n2 = np.einsum("ij,ij->i", q, q)
+    lo, hi = n2.min(), n2.max()
+    return bool((1 - tol) ** 2 * (1 + _CLEAR_MARGIN) <= lo and hi <= (1 + tol) ** 2 * (1 - _CLEAR_MARGIN))
+
+
 def check_estimate(q, trial, where: str) -> np.ndarray:
     """An algorithm's or user's trajectory for ``trial``: (N, 4) unit quaternions, one per IMU sample."""
     subject = f"estimate for {trial.name}"
     q = rows(q, 4, subject, where, n=trial.n_samples, kind=np.number)
     length(q, trial.n_samples, subject, where, like="the trial", hint="estimates need one quaternion per IMU sample")
-    finite(q, subject, where)
-    unit_norm(q, subject, where, tol=1e-2, hint="give unit quaternions, w first")
+    # Every grid cell passes through here: the good estimate is cleared in one pass, and only one it cannot
+    # clear is judged (and its bad sample named) by the checks themselves.
+    if not clearly_unit(q, ESTIMATE_NORM_TOL):
+        finite(q, subject, where)
+        unit_norm(q, subject, where, tol=ESTIMATE_NORM_TOL, hint="give unit quaternions, w first")
     return q

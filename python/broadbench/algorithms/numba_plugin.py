@@ -47,6 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from broadbench.algorithms.spec import Algorithm, Dims, Param
+from broadbench.checks import ESTIMATE_NORM_TOL
 from broadbench.errors import SelectionError
 from broadbench.frames import _TO_ENU, EarthFrame, quat_conj, quat_mul
 
@@ -54,7 +55,7 @@ EXTRA_HINT = "pip install 'broadbench[numba]'"
 SETTINGS_PER_BLOCK = 2
 """Settings one driver call steps side by side on one trial (independent dependency chains). Four ran
 as fast as two (77 against 79 ns a Madgwick step) and took 0.6 s longer to compile."""
-UNIT_TOL = 1e-2  # as evaluation.check_estimate
+UNIT_TOL = ESTIMATE_NORM_TOL  # the driver scores only what check_estimate would pass
 
 _ATTR = "__broadbench_algorithm__"
 _SCRATCH: tempfile.TemporaryDirectory | None = None

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -48,9 +49,10 @@ class Trial:
     def duration_s(self) -> float:
         return self.n_samples / self.rate
 
-    @property
+    @cached_property
     def n_scored(self) -> int:
-        """Samples an error metric counts: in motion and with ground truth."""
+        """Samples an error metric counts: in motion and with ground truth (counted once: every grid cell
+        asks, and a trial's arrays do not change)."""
         return int(np.count_nonzero(self.movement & np.isfinite(self.opt_quat).all(axis=1)))
 
     def unscored_reason(self) -> str | None:
