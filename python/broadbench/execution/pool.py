@@ -10,6 +10,7 @@ within a second of its parent's death (it watches its parent's pid), SIGKILL inc
 
 from __future__ import annotations
 
+import ctypes
 import faulthandler
 import multiprocessing
 import os
@@ -54,8 +55,30 @@ def watch_parent(parent: int) -> None:
             os._exit(1)
 
 
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameters
+KEEP_FREED_BYTES = 256 << 20
+MMAP_ABOVE_BYTES = 32 << 20  # glibc's largest mmap threshold on 64-bit
+
+
+def keep_freed_memory() -> None:
+    """Lets this process's C allocator keep the memory a cell frees for the next cell.
+
+    glibc hands large blocks (a trajectory, a filter's output arrays) back to the kernel when they are
+    freed, so each cell of a Python filter faulted its megabytes of fresh pages in again, which cost a
+    VQF worker up to a third as much system time as the filter's own work. With these limits the blocks
+    stay in the heap (a worker holds about its largest cell's memory). Elsewhere (musl, macOS) it does
+    nothing. Results do not depend on it."""
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return
+    mallopt(_M_MMAP_THRESHOLD, MMAP_ABOVE_BYTES)
+    mallopt(_M_TRIM_THRESHOLD, KEEP_FREED_BYTES)
+
+
 def _serve(conn, parent: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and then stops us
+    keep_freed_memory()
     faulthandler.disable()  # a crash is reported once, by the parent, as the chunk's reason: no dump on stderr
     threading.Thread(target=watch_parent, args=(parent,), daemon=True).start()
     while True:
