@@ -136,3 +136,26 @@ def test_leaderboard_shows_each_rank_interval_and_the_ties_with_the_leader(small
     for r in ranking.values():
         lo, hi = r["rank_interval95"]
         assert f"{lo:g}–{hi:g}=" in out  # the interval, marked as tied with the leader
+
+
+def test_a_leaderboard_ranks_exactly_what_the_store_reads_back(small, tmp_path):
+    # The leaderboard ranks the grids it chose each TAGP setting over, without reading them again: read
+    # back from the store (as `broadbench rank` does) they give the same study, to the last digit — a grid
+    # search, an optimised one and a 6D entry ranked among themselves.
+    from broadbench.search.leaderboard import leaderboard
+    from broadbench.search.ranking import rank_leaderboard
+
+    trials = small.trials("02,16,32")
+    store = ResultsStore(tmp_path / "lb.sqlite")
+    targets = ["madgwick@xio", "guo", "triad", "vqf-basic@6D", "vqf-basic@9D"]
+    board = leaderboard(trials, targets, budget=4, store=store, n_bootstrap=30, groups=small.groups)
+    study = rank_leaderboard(board, trials, n_bootstrap=30)
+    reread = rank_study(
+        entries_from_store(ResultsStore(store.path), targets, trials),
+        [t.name for t in trials],
+        n_bootstrap=30,
+        group_names=[],
+        n_trials_total=board.summaries[0].n_trials_total,
+    )
+    assert study.six_d is not None and len(study.overall.labels) == 4
+    assert json.dumps(study.to_json()) == json.dumps(reread.to_json())

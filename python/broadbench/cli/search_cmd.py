@@ -202,7 +202,7 @@ def leaderboard_(
         n_bootstrap=bootstrap,
         **options,
     )
-    study = rank_leaderboard(board, options["store"], selected, n_bootstrap=bootstrap, seed=seed)
+    study = rank_leaderboard(board, selected, n_bootstrap=bootstrap, seed=seed)
     if json:
         print_json({**board.to_json(), "ranking": _rank_columns(study)})
         return

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 from broadbench.algorithms import algorithm_names, get
 from broadbench.errors import SelectionError
+from broadbench.results import GridResult
 from broadbench.search.summary import N_BOOTSTRAP, SearchSummary
 from broadbench.store import ResultsStore, kind_of
 
@@ -53,6 +54,8 @@ def parse_target(target: str) -> tuple[str, str | None]:
 class Leaderboard:
     summaries: list[SearchSummary]
     not_run: list[str] = field(default_factory=list)  # slow algorithms left out; INCLUDE_SLOW_COMMAND adds them
+    # Each summary's settings × trials (TagpChoice.grid), so that ranking them reads nothing back from the store.
+    grids: list[GridResult] = field(default_factory=list, repr=False)
 
     @property
     def ranked(self) -> list[SearchSummary]:
@@ -117,7 +120,7 @@ def leaderboard(
             pairs += [(name, v) for v in algo.variants]
         else:
             pairs.append((name, variant))
-    summaries = []
+    summaries, grids = [], []
     for name, variant in pairs:
         algo = get(name)
         options = {**search_options, "store": store, "seed": seed, "n_bootstrap": 0}  # the CI comes below
@@ -127,7 +130,8 @@ def leaderboard(
         else:
             optimize = not uses_grid(algo)
             ran = search(trials, name, variant, optimize=optimize, budget=budget if optimize else None, **options)
-        summary = tagp_setting(store, name, ran.variant, trials, n_bootstrap=n_bootstrap, seed=seed).summary
-        summary.search = {**ran.search, "n_bootstrap": n_bootstrap, "seed": seed}
-        summaries.append(summary)
-    return Leaderboard(summaries, [] if targets or include_slow else slow_targets())
+        choice = tagp_setting(store, name, ran.variant, trials, n_bootstrap=n_bootstrap, seed=seed)
+        choice.summary.search = {**ran.search, "n_bootstrap": n_bootstrap, "seed": seed}
+        summaries.append(choice.summary)
+        grids.append(choice.grid)
+    return Leaderboard(summaries, [] if targets or include_slow else slow_targets(), grids)

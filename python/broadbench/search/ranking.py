@@ -29,10 +29,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from broadbench import N_TRIALS_TOTAL
+from broadbench.errors import SelectionError
 from broadbench.evaluation import GridResult
 from broadbench.metrics import METRICS, Metric
 from broadbench.search.compare import paired_stats
-from broadbench.search.summary import N_BOOTSTRAP, best_common, bootstrap_weights, resampled_tagp
+from broadbench.search.summary import N_BOOTSTRAP, SearchSummary, best_common, bootstrap_weights, resampled_tagp
 
 AT_CHOICES = ("tagp", "itop", "cv")
 """Which per-trial value an algorithm is ranked by: its TAGP setting, each trial's own best setting
@@ -413,7 +414,6 @@ def entries_from_store(store, targets: list[str] | None = None, trials: list | N
     """Each ``ALGO`` / ``ALGO@VARIANT`` (default: all the store holds) over the settings its TAGP is taken
     over (:func:`~broadbench.search.tagp_setting`: every setting stored on all its stored trials), named and
     6D-flagged by the metadata stored with it — the setting and label every other verb uses."""
-    from broadbench.errors import SelectionError
     from broadbench.search.leaderboard import parse_target
     from broadbench.search.tagp import tagp_setting
 
@@ -425,20 +425,25 @@ def entries_from_store(store, targets: list[str] | None = None, trials: list | N
             raise SelectionError(
                 f"the results store {store.path} is empty", hint="run `broadbench leaderboard` or `search` first"
             )
-    entries = []
+    chosen = []
     for name, variant in wanted:
         choice = tagp_setting(store, name, variant, trials, search_missing=False, n_bootstrap=0)
-        entries.append(RankEntry(choice.summary.label, choice.grid, choice.summary.six_d))
+        chosen.append((choice.summary, choice.grid))
+    return _entries(chosen)
+
+
+def _entries(chosen: list[tuple[SearchSummary, GridResult]]) -> list[RankEntry]:
+    entries = [RankEntry(summary.label, grid, summary.six_d) for summary, grid in chosen]
     if len({e.label for e in entries}) < len(entries):
         raise SelectionError("an algorithm is named twice", hint="name each ALGO@VARIANT once")
     return entries
 
 
-def rank_leaderboard(board, store, trials: list, *, n_bootstrap: int = N_BOOTSTRAP, seed: int = 0) -> RankStudy:
+def rank_leaderboard(board, trials: list, *, n_bootstrap: int = N_BOOTSTRAP, seed: int = 0) -> RankStudy:
     """The ranking statistics of a leaderboard's entries on its trials (the leaderboard's rank interval and
-    "tied with the leader"), from what the leaderboard stored; the same resamples as its TAGP CIs."""
-    targets = [f"{s.algorithm}@{s.variant}" for s in board.summaries]
-    entries = entries_from_store(store, targets, trials) if targets else []
+    "tied with the leader"), over the settings each entry's TAGP was chosen over — what
+    :func:`entries_from_store` would read back from the store — with the same resamples as its TAGP CIs."""
+    entries = _entries(list(zip(board.summaries, board.grids, strict=True)))
     return rank_study(
         entries,
         [t.name for t in trials],
