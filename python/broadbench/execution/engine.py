@@ -54,7 +54,9 @@ def _chunks(
     algo, variant: str, settings: list[dict], trials: list, missing: np.ndarray, fused: bool
 ) -> list[tuple[Chunk, list[int], list[int]]]:
     """Missing cells as chunks, each with its settings' and trials' indices. Settings missing the
-    same trials share fused-kernel chunks; other algorithms get one chunk per cell."""
+    same trials share fused-kernel chunks; other algorithms get one chunk per cell, each setting's
+    longest trials first, so that a pool's last chunks of a setting are short ones (an optimiser step is
+    one setting: its workers finish nearly together)."""
     module = getattr(algo.estimator, "__module__", "") or ""
     by_trials: dict[tuple[int, ...], list[int]] = {}
     for i in range(len(settings)):
@@ -67,7 +69,8 @@ def _chunks(
             step = KERNEL_LANES * max(1, math.ceil(KERNEL_CELLS_PER_CHUNK / len(cols) / KERNEL_LANES))
             blocks = [(rows[k : k + step], list(cols)) for k in range(0, len(rows), step)]
         else:
-            blocks = [([i], [j]) for i in rows for j in cols]
+            longest_first = sorted(cols, key=lambda j: -trials[j].n_samples)
+            blocks = [([i], [j]) for i in rows for j in longest_first]
         for srows, tcols in blocks:
             chunk = Chunk(
                 algo.name,

@@ -142,13 +142,7 @@ class WorkerPool:
         try:
             while True:
                 for w in self._workers:
-                    if w.chunk is None and todo:
-                        w.chunk = todo.popleft()
-                        w.deadline = time.monotonic() + self._budget(w.chunk)
-                        try:
-                            w.conn.send(w.chunk)
-                        except OSError:
-                            pass  # died idle: its sentinel is ready, and the chunk fails below
+                    self._give(w, todo)
                 busy = [w for w in self._workers if w.chunk is not None]
                 if not busy:
                     return
@@ -162,6 +156,7 @@ class WorkerPool:
                             result = None
                         if result is not None:
                             w.chunk = None
+                            self._give(w, todo)  # it computes its next chunk while this one is stored
                             land(result)
                             continue
                     died = w.conn in ready or w.process.sentinel in ready
@@ -170,6 +165,17 @@ class WorkerPool:
         except BaseException:
             self.close()
             raise
+
+    def _give(self, w: _Worker, todo: deque[Chunk]) -> None:
+        """Sends an idle worker the next chunk, if any is left."""
+        if w.chunk is not None or not todo:
+            return
+        w.chunk = todo.popleft()
+        w.deadline = time.monotonic() + self._budget(w.chunk)
+        try:
+            w.conn.send(w.chunk)
+        except OSError:
+            pass  # died idle: its sentinel is ready, and the chunk fails below
 
     def _replace(self, w: _Worker, land: Callable[[ChunkResult], None], overran: bool) -> None:
         """Fails the chunk of a worker that died or overran, and starts a fresh worker in its place."""
