@@ -3,9 +3,9 @@
 Entries are files of raw arrays behind a JSON header in the user cache directory (``$BROADBENCH_CACHE``
 overrides it, ``off`` disables caching), mapped into memory when read: a trial's arrays are read-only views
 of the page cache, so loading every trial costs a header each and the samples are read only where a run
-touches them (a search whose cells are all stored reads little more than the motion masks). Entries are keyed by the trial file's
-absolute path, size, modification time, inode and status-change time, plus a digest of samples of its
-content (:func:`fingerprint`). Replacing a file —
+touches them (a search whose cells are all stored reads little more than the motion masks). Entries
+are keyed by the trial file's absolute path, size, modification time, inode and status-change time, plus
+a digest of samples of its content (:func:`fingerprint`). Replacing a file —
 even with other bytes of the same size and a restored modification time — makes its entry unreachable:
 every write and every ``utime`` sets the status-change time, a rename brings another inode, and the
 content samples catch what a file system without those would miss. Each entry stores the file's
