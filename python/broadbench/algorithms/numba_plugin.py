@@ -5,14 +5,15 @@ A numba plugin is a class holding two plain functions over NumPy arrays and scal
     @numba_filter(params=[Param("beta", 0.1, "rad/s", (0.0, 10.0))], state_size=4)
     class MyFilter:
         def init(state, params, rate, q0, gyr, acc, mag):  # first sample; q0: published start
-            state[:4] = q0
+            for i in range(4):  # element by element: a slice assignment compiles seconds longer
+                state[i] = q0[i]
         def step(state, params, dt, gyr, acc, mag):  # every sample, the first included
             ...  # update state in place; state[0:4] is the quaternion [w, x, y, z]
 
 ``state`` is a ``state_size`` vector and ``params`` the parameter vector (in the order of
 ``params=``), both in ``dtype`` (float64 or float32, as are ``gyr``/``acc``/``mag``, ``rate`` and
 ``dt = 1/rate``). ``q0`` is the published runs' first-sample orientation (the one the built-in
-Madgwick/Mahony start from), already in the plugin's ``frame`` (the earth frame of ``state[0:4]``:
+Madgwick/Mahony start from, read-only), already in the plugin's ``frame`` (the earth frame of ``state[0:4]``:
 ``"enu"``, ``"nwu"`` or ``"ned"``). The two functions may also be numba ``@njit`` functions already.
 
 broadbench writes a grid driver around them into the user cache directory (one file per plugin
@@ -53,7 +54,7 @@ from broadbench.frames import _TO_ENU, EarthFrame, quat_conj, quat_mul
 EXTRA_HINT = "pip install 'broadbench[numba]'"
 SETTINGS_PER_BLOCK = 2
 """Settings one driver call steps side by side on one trial (independent dependency chains). Four ran
-as fast as two (77 against 79 ns a Madgwick step) and took 0.6 s longer to compile; one compiled ~0.25 s
+as fast as two (77 against 79 ns a Madgwick step) and took 0.6 s longer to compile; one compiled 0.3–0.5 s
 of CPU faster and stepped 13 % slower, which a 30-setting search loses again on its two cores."""
 UNIT_TOL = 1e-2  # as evaluation.check_estimate
 
