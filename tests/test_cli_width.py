@@ -122,10 +122,20 @@ def test_every_verb_fits(capsys, store, data_dir, argv):
     _assert_fits(text, argv)
     if argv[0] == "algorithms":
         for a in _json(capsys, argv)["algorithms"]:
-            assert a["name"] in text
+            # Other tests of this session register plugins named by long temporary paths: those fold.
+            assert a["name"] in text or len(a["name"]) > output.FOLD_WIDTH, a["name"]
     if argv[:2] == ["data", "list"]:
         for t in _json(capsys, argv):
             assert t["name"] in text
+
+
+def test_a_cell_too_long_for_any_fit_folds_instead_of_being_cut(capsys):
+    path = "/tmp/some/rather/deep/folder/of/plugins/" + "x" * 80 + ".c"
+    output.print_table("t", ["name", "kind", "dims"], [[path, "plugin", "9D"], ["madgwick", "rust", "9D"]])
+    text = capsys.readouterr().out
+    _assert_fits(text, ["print_table fold"])
+    assert "madgwick" in text and "plugin" in text
+    assert "".join(line.strip("│ ").split(" │")[0] for line in text.splitlines() if "x" in line).count("x") >= 80
 
 
 def test_a_table_too_wide_for_any_fit_is_printed_in_parts_with_its_row_labels(capsys):

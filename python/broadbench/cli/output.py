@@ -21,6 +21,7 @@ from rich.table import Table
 from rich.text import Text
 
 COMPACT_WIDTH = 100
+FOLD_WIDTH = 24  # a one-word cell longer than this may fold when nothing else makes a table fit
 # Wide piped output (CI logs, files) gets room for every column: a line is as long as its table needs.
 WIDE_WIDTH = 320
 
@@ -90,15 +91,19 @@ def print_table(
     spare = [i for i in keep if isinstance(columns[i], Spare)]
     texts = [title, caption or "", *columns, *(_cell(v) for r in rows + footer_rows for v in r)]
 
-    def table_of(cols: list[int], part_title: str = title, part_caption: str | None = None) -> Table:
+    def table_of(cols: list[int], part_title: str = title, part_caption: str | None = None, fold=False) -> Table:
         hidden = [c.replace("\n", " ") for i, c in enumerate(columns) if i not in keep]
         note = "; ".join(filter(None, [caption, "--wide adds " + ", ".join(hidden) if hidden else ""]))
-        return _table(part_title, columns, cols, rows, footer_rows, note if part_caption is None else part_caption)
+        part = note if part_caption is None else part_caption
+        return _table(part_title, columns, cols, rows, footer_rows, part, fold)
 
     table = table_of(keep)
     while not is_wide() and spare and not _fits(table, texts):
         keep.remove(spare.pop())
         table = table_of(keep)
+    if not is_wide() and not repeat and not _fits(table, texts):
+        # A cell too long for any terminal (a plugin's file path) folds onto more lines rather than being cut.
+        table = table_of(keep, fold=True)
     if is_wide() or not repeat or _fits(table, texts):
         console.print(table)
         return
@@ -121,7 +126,9 @@ def _fits(table: Table, texts: list[str]) -> bool:
     return width <= console.width and rendered.count("…") <= sum(t.count("…") for t in texts)
 
 
-def _table(title: str, columns: Sequence[str], keep: list[int], rows: list, footer_rows: list, caption: str):
+def _table(
+    title: str, columns: Sequence[str], keep: list[int], rows: list, footer_rows: list, caption: str, fold: bool = False
+):
     body = [[_cell(r[i]) for i in keep] for r in rows]
     footer = [[_cell(r[i]) for i in keep] for r in footer_rows]
     # Titles, captions and cells hold names, paths and reasons from users: text, never markup ("[/]" in a
@@ -136,8 +143,13 @@ def _table(title: str, columns: Sequence[str], keep: list[int], rows: list, foot
         # narrows the columns of several words (settings, groups, notes) instead, down to their longest word.
         single = all(len(c.split()) <= 1 for c in cells)
         longest = max((len(w) for c in cells for w in c.split()), default=1)
+        folds = fold and single and widest > FOLD_WIDTH
         table.add_column(
-            header, justify="left" if k == 0 else "right", no_wrap=single, min_width=None if single else longest
+            header,
+            justify="left" if k == 0 else "right",
+            no_wrap=single and not folds,
+            overflow="fold" if folds else "ellipsis",
+            min_width=None if single else min(longest, FOLD_WIDTH) if fold else longest,
         )
     for r in body:
         table.add_row(*map(Text, r))
