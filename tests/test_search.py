@@ -485,6 +485,27 @@ def test_cli_leaderboard_and_compare(tmp_path, capsys):
     assert "Leaderboard" in out and "Groups" in out and "2 of 39 trials" in out
 
 
+def test_a_leaderboard_in_worker_processes_is_the_one_computed_in_process(few, tmp_path):
+    # Worker processes take cells longest trial first and get the next before the last is stored; the
+    # optimiser, the stored rows and every number of the leaderboard must not notice (BasicVQF: a Python
+    # adapter, one cell per chunk).
+    from broadbench.search.leaderboard import leaderboard
+    from broadbench.store import ResultsStore
+
+    lengths = [t.n_samples for t in few]
+    assert lengths != sorted(lengths, reverse=True)  # the pool sends them in another order
+    docs, stored = [], []
+    for jobs in (1, 2):
+        store = ResultsStore(tmp_path / f"jobs{jobs}.sqlite")
+        docs.append(
+            leaderboard(few, ["vqf-basic", "triad"], budget=6, store=store, n_bootstrap=20, jobs=jobs).to_json()
+        )
+        stored.append([{k: v for k, v in r.items() if k not in ("runtime_s", "created_at")} for r in store.rows()])
+    assert json.dumps(docs[0]) == json.dumps(docs[1])
+    n = {e["algorithm"]: e["n_settings"] for e in docs[0]["entries"]}
+    assert stored[0] == stored[1] and len(stored[0]) == len(few) * (n["vqf-basic"] + n["triad"]) > 2 * len(few)
+
+
 def test_trials_without_a_file_run_in_the_pool_too(few):
     from dataclasses import replace
 
