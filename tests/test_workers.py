@@ -29,28 +29,28 @@ PLUGIN = """
     def ok(trial, *, k=1.0):
         return triad(trial, "default", {})
 
-    def _bad_on_28(trial, do):
-        if trial.number == 28:  # misbehaves on one trial only: the other trial's cells must stay ok
+    def _bad_on_16(trial, do):
+        if trial.number == 16:  # misbehaves on one trial only: the other trial's cells must stay ok
             do()
         return triad(trial, "default", {})
 
     def raises(trial, *, k=1.0):
-        return _bad_on_28(trial, lambda: 1 / 0)
+        return _bad_on_16(trial, lambda: 1 / 0)
 
     def exits(trial, *, k=1.0):
-        return _bad_on_28(trial, lambda: sys.exit(3))
+        return _bad_on_16(trial, lambda: sys.exit(3))
 
     def dies(trial, *, k=1.0):
-        return _bad_on_28(trial, lambda: os._exit(7))
+        return _bad_on_16(trial, lambda: os._exit(7))
 
     def segfault(trial, *, k=1.0):
-        return _bad_on_28(trial, lambda: ctypes.string_at(0))
+        return _bad_on_16(trial, lambda: ctypes.string_at(0))
 
     def hungry(trial, *, k=1.0):
-        return _bad_on_28(trial, lambda: np.ones((10**13, 4)))
+        return _bad_on_16(trial, lambda: np.ones((10**13, 4)))
 
     def hangs(trial, *, k=1.0):
-        return _bad_on_28(trial, lambda: time.sleep(3600))
+        return _bad_on_16(trial, lambda: time.sleep(3600))
 """
 
 
@@ -65,7 +65,7 @@ def crashy(tmp_path, monkeypatch) -> Path:
 
 def _search(capsys, algorithm: str, *extra: str) -> dict:
     capsys.readouterr()
-    argv = ["search", algorithm, "--grid", "k=1,2", "--trials", "2,28", "--store", "s.sqlite", "--json", *extra]
+    argv = ["search", algorithm, "--grid", "k=1,2", "--trials", "2,16", "--store", "s.sqlite", "--json", *extra]
     rc = run(argv)
     out, err = capsys.readouterr()
     assert rc == 0 and "Traceback" not in err, err
@@ -85,8 +85,8 @@ def _search(capsys, algorithm: str, *extra: str) -> dict:
 @pytest.mark.parametrize("jobs", ["1", "2"])
 def test_a_failing_plugin_fails_exactly_its_cells(mode, reason, jobs, crashy, capsys):
     s = _search(capsys, f"crashy:{mode}", "--jobs", jobs)
-    assert s["n_failed_cells"] == 2, s["failures"]  # two settings on trial 28
-    assert {f["trial"] for f in s["failures"]} == {"28_disturbed_stationary_magnet_A"}
+    assert s["n_failed_cells"] == 2, s["failures"]  # two settings on trial 16
+    assert {f["trial"] for f in s["failures"]} == {"16_undisturbed_fast_translation_B"}
     assert all(reason in f["reason"] for f in s["failures"]), s["failures"]
     assert s["trials"]["02_undisturbed_slow_rotation_B"]["status"] == "ok"
     # Stored as failed with the reason: a rerun reuses them instead of crashing again.
@@ -124,14 +124,14 @@ def _running(pid: int) -> bool:
 @pytest.mark.parametrize("verb", ["search", "leaderboard"])
 def test_sigkill_of_the_parent_takes_the_workers_with_it(verb, crashy):
     target = ["crashy:hangs"] if verb == "leaderboard" else ["crashy:hangs", "--grid", "k=1,2"]
-    argv = [BROADBENCH, verb, *target, "--trials", "2,28", "--jobs", "2", "--store", "s.sqlite", "--bootstrap", "10"]
+    argv = [BROADBENCH, verb, *target, "--trials", "2,16", "--jobs", "2", "--store", "s.sqlite", "--bootstrap", "10"]
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and len(_children(proc.pid)) < 2:
         time.sleep(0.1)
     workers = _children(proc.pid)
     assert len(workers) == 2, "the workers did not start"
-    time.sleep(1.0)  # both are inside the plugin now (trial 28 hangs; the other worker idles)
+    time.sleep(1.0)  # both are inside the plugin now (trial 16 hangs; the other worker idles)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     killed = time.monotonic()
@@ -155,7 +155,11 @@ def test_plugin_names_and_unbounded_parameters_print_as_given(crashy, capsys):
 @pytest.mark.parametrize(
     "module, source, says",
     [
-        ("crashy", None, "algorithm crashy:raises failed on trial 28_disturbed_stationary_magnet_A: ZeroDivisionError"),
+        (
+            "crashy",
+            None,
+            "algorithm crashy:raises failed on trial 16_undisturbed_fast_translation_B: ZeroDivisionError",
+        ),
         (
             "syn",
             "def estimate(trial, *, k=1.0)\n    return 1\n",
@@ -175,7 +179,7 @@ def test_eval_plugin_failures_are_one_line(module, source, says, crashy, capsys)
         (crashy / f"{module}.py").write_text(source)
     target = "crashy:raises" if source is None else f"{module}:estimate"
     capsys.readouterr()
-    rc = run(["eval", target, "--trials", "2,28"])
+    rc = run(["eval", target, "--trials", "2,16"])
     err = capsys.readouterr().err
     assert rc == 2 and says in err and len(err.strip().splitlines()) == 1, err
 
@@ -191,10 +195,10 @@ def test_eval_plugin_failures_are_one_line(module, source, says, crashy, capsys)
 )
 def test_eval_plugin_that_crashes_names_it_and_the_reason(mode, reason, crashy, capsys):
     capsys.readouterr()
-    rc = run(["eval", f"crashy:{mode}", "--trials", "2,28", "--json"])
+    rc = run(["eval", f"crashy:{mode}", "--trials", "2,16", "--json"])
     out, err = capsys.readouterr()
     assert rc == 2 and not out, out
-    assert f"algorithm crashy:{mode} failed on trial 28_disturbed_stationary_magnet_A: " in err and reason in err
+    assert f"algorithm crashy:{mode} failed on trial 16_undisturbed_fast_translation_B: " in err and reason in err
     capsys.readouterr()
-    assert run(["eval", "crashy:ok", "--trials", "2,28", "--json"]) == 0  # this process survived
+    assert run(["eval", "crashy:ok", "--trials", "2,16", "--json"]) == 0  # this process survived
     assert json.loads(capsys.readouterr().out)["n_trials"] == 2
