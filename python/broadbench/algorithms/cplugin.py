@@ -8,8 +8,8 @@ name ending in ``.c``, ``.cc``, ``.cpp``, ``.cxx`` or ``.so``) compiles the sour
 compiler (``$CC``, else ``cc``; ``$CXX``, else ``c++`` for C++) into the user cache directory, keyed
 by the source's hash, the header, the compiler and the flags, or loads a prebuilt shared library.
 
-Default flags: :data:`DEFAULT_CFLAGS` — optimised for this CPU, but without FMA contraction or fast
-math, so that the C arithmetic rounds exactly as written (x-io's filters then reproduce the built-in
+Default flags: :data:`DEFAULT_CFLAGS` — optimised (``-O3``), but without FMA contraction, fast math or
+``-march=native``, so that the C arithmetic rounds exactly as written (x-io's filters then reproduce the built-in
 ``xio`` variants bit for bit). ``--cflags`` / ``$BROADBENCH_CFLAGS`` replace them.
 
 The Rust core calls the two functions (their addresses, read here with ``ctypes``) inside its fused
@@ -58,7 +58,7 @@ MAX_PARAMS = _core.PLUGIN_MAX_PARAMS
 C_SUFFIXES = (".c",)
 CXX_SUFFIXES = (".cc", ".cpp", ".cxx")
 LIBRARY_SUFFIXES = (".so",)
-DEFAULT_CFLAGS = "-O2 -ffp-contract=off -fno-math-errno"
+DEFAULT_CFLAGS = "-O3 -ffp-contract=off -fno-math-errno"
 CFLAGS_ENV = "BROADBENCH_CFLAGS"
 BB_PARAM_LOG = 1
 
