@@ -27,7 +27,7 @@ import numpy as np
 
 from broadbench import _core, trials_note
 from broadbench.algorithms import get
-from broadbench.algorithms.complementary import BETA_GRID, KI_GRID, KP_GRID, madgwick_grid, mahony_grid
+from broadbench.algorithms.complementary import BETA_GRID, KI_GRID, KP_GRID, grid_trials, madgwick_grid, mahony_grid
 from broadbench.algorithms.numba_plugin import SETTINGS_PER_BLOCK
 from broadbench.cli.output import print_table, set_wide
 from broadbench.data import Dataset
@@ -55,8 +55,9 @@ def timed(fn) -> tuple[float, float]:
 def kernel_rates(trials, quick: bool) -> list[dict]:
     """(a) steps/s: scalar kernel and lane kernel on one core, lane kernel on all cores.
 
-    Each rate is the difference of two grid sizes, so the once-per-grid trial preparation (cast,
-    normalise, reference into the filter frame) drops out; it has a row of its own.
+    Each rate is the difference of two grid sizes; the trial preparation (cast, normalise, reference
+    into the filter frame) is done once and reused by every later grid, so it is timed on its own
+    (its row) and the one-setting rate is one setting's grid on prepared trials.
     """
     n_samples = sum(t.n_samples for t in trials)
     rows = []
@@ -71,7 +72,12 @@ def kernel_rates(trials, quick: bool) -> list[dict]:
             ]
             return min((cpu if threads == 1 else wall, cpu / wall) for wall, cpu in runs)
 
-        res, prep, busy = {}, 0.0, 1.0
+        precision = _core.grid_precision(name, variant)
+        prep = min(
+            timed(lambda: _core.PreparedTrials(grid_trials(trials), precision))[1]  # noqa: B023
+            for _ in range(3)
+        )
+        res, busy = {}, 1.0
         for mode, isa, threads, (lo, hi) in (
             ("scalar, 1 core", "scalar", 1, (4, 12 if quick else 32)),
             ("lanes, 1 core", "auto", 1, (64, 256)),
@@ -81,8 +87,7 @@ def kernel_rates(trials, quick: bool) -> list[dict]:
             per_setting = (t_hi - t_lo) / (hi - lo)
             res[mode] = n_samples / per_setting
             if isa == "scalar":
-                prep = t_lo - lo * per_setting
-                one = n_samples / (run(isa, 1, 1, repeat=3)[0] - prep)
+                one = n_samples / run(isa, 1, 1, repeat=3)[0]
         for mode, rate in res.items():
             ratio = ""
             if mode == "scalar, 1 core":
@@ -339,8 +344,7 @@ def numba_plugin_rows(data_dir: str, quick: bool) -> list[dict]:
 
         lo, hi = 4, 12 if quick else 32
         per = {k: (cpu(f, hi) - cpu(f, lo)) / (hi - lo) for k, f in (("numba", ours), ("scalar", scalar))}
-        prep = cpu(scalar, lo) - lo * per["scalar"]
-        one = n_samples / (cpu(scalar, 1) - prep)
+        one = n_samples / cpu(scalar, 1)  # prepared trials are reused: a grid of one setting is its steps
         rate = n_samples / per["numba"]
         row(
             f"{name} as a numba plugin ({variant} port)",
@@ -497,8 +501,7 @@ def c_plugin_rows(data_dir: str, quick: bool) -> list[dict]:
 
         lo, hi = 4, 12 if quick else 32
         per = {k: (cpu(f, hi) - cpu(f, lo)) / (hi - lo) for k, f in (("c", ours), ("scalar", scalar))}
-        prep = cpu(scalar, lo) - lo * per["scalar"]
-        one = n_samples / (cpu(scalar, 1) - prep)
+        one = n_samples / cpu(scalar, 1)
         rate = n_samples / per["c"]
         rows.append(
             _c_row(
