@@ -142,6 +142,11 @@ def grid_walls(data_dir: str, quick: bool) -> tuple[list[dict], dict]:
     return rows, walls
 
 
+CLI_ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+"""The environment the CLI rows run in: Python's default bytecode cache on, as on a user's machine (a
+sandbox or CI that sets PYTHONDONTWRITEBYTECODE compiles every changed module on every start)."""
+
+
 def _search_cli(exe: str, name: str, data_dir: str, store: Path | None = None) -> tuple[bool, float, float, str]:
     """One ``broadbench search NAME --variant xio`` on ``store`` (default: a fresh one): (ok, wall s, CPU s
     of the process and its threads, stderr tail)."""
@@ -155,7 +160,9 @@ def _run_search(cmd: list[str], store: Path | None = None) -> tuple[bool, float,
         path = store or Path(tmp) / "s.sqlite"
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
-        proc = subprocess.run([*cmd, "--store", str(path), "--json"], check=False, capture_output=True, text=True)
+        proc = subprocess.run(
+            [*cmd, "--store", str(path), "--json"], check=False, capture_output=True, text=True, env=CLI_ENV
+        )
         wall = time.perf_counter() - start
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -185,7 +192,7 @@ def search_overhead(data_dir: str, quick: bool) -> list[dict]:
             {
                 "item": "(b) paper grid, end to end",
                 "what": f"broadbench search {name} --variant xio",
-                "mode": "fresh store, CLI start-up, trial loading, store writes, summary; best of 3",
+                "mode": "fresh store, CLI start-up (bytecode cached), trial loading, store writes, summary; best of 3",
                 "value": wall_e if ok else float("nan"),
                 "unit": "s wall",
                 "ratio": f"kernel alone {wall_k:.2f} s wall, {cpu_k:.2f} s CPU; end to end {cpu_e:.2f} s CPU"
@@ -205,7 +212,7 @@ def search_overhead(data_dir: str, quick: bool) -> list[dict]:
             {
                 "item": "(b) paper grid, warm",
                 "what": f"broadbench search {name} --variant xio",
-                "mode": "every cell in the store: CLI start-up, trial loading, lookup, summary; best of 3",
+                "mode": "every cell in the store: CLI start-up (bytecode cached), trial loading, lookup, summary; best of 3",
                 "value": wall_w if ok else float("nan"),
                 "unit": "s wall",
                 "ratio": f"{cpu_w:.2f} s CPU; fresh end to end {wall_e:.2f} s wall" if ok else f"failed: {runs[-1][3]}",
@@ -555,7 +562,7 @@ def _c_search_cold(data_dir: str) -> list[dict]:
         with tempfile.TemporaryDirectory() as tmp:
             cmd = [exe, "search", str(source), "--data", data_dir, "--store", str(Path(tmp) / "s.sqlite"), "--json"]
             start = time.perf_counter()
-            proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+            proc = subprocess.run(cmd, capture_output=True, text=True, check=False, env=CLI_ENV)
             wall = time.perf_counter() - start
         rows.append(
             _c_row(
