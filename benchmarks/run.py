@@ -212,7 +212,8 @@ def search_overhead(data_dir: str, quick: bool) -> list[dict]:
             {
                 "item": "(b) paper grid, warm",
                 "what": f"broadbench search {name} --variant xio",
-                "mode": "every cell in the store: CLI start-up (bytecode cached), trial loading, lookup, summary; best of 3",
+                "mode": "every cell in the store: CLI start-up (bytecode cached), trial loading, lookup, summary; "
+                "best of 3",
                 "value": wall_w if ok else float("nan"),
                 "unit": "s wall",
                 "ratio": f"{cpu_w:.2f} s CPU; fresh end to end {wall_e:.2f} s wall" if ok else f"failed: {runs[-1][3]}",
