@@ -400,7 +400,7 @@ def build_report_from_results(
         jobs,
     )
     blocks: list[FigureBlock] = []
-    for (key, title, caption, _), (paths, svg, width) in zip(pending, drawn, strict=False):
+    for (key, title, caption, _), (paths, svg, width) in zip(pending, drawn[: len(pending)], strict=True):
         report.figures[key] = paths
         blocks.append(FigureBlock(key, title, f"{caption} {note[0].upper()}{note[1:]}.", svg, width))
     pages = {page.label: page for page in trial_errors}

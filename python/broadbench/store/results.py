@@ -180,7 +180,7 @@ class ResultsStore:
             # not later as a TAGP silently computed from the rows that could still be read.
             problems = [r[0] for r in db.execute("PRAGMA quick_check(3)").fetchall()]
             if problems != ["ok"]:
-                raise _Damaged("; ".join(problems))
+                raise _QuickCheckFailed("; ".join(problems))
             tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
         except sqlite3.OperationalError as e:  # locked, unreadable, or a read-only medium opened for writing
             raise DataError(
@@ -188,9 +188,9 @@ class ResultsStore:
                 where=where,
                 hint="check its permissions; on a read-only medium only results list/show and report can read it",
             ) from None
-        except (sqlite3.DatabaseError, _Damaged) as e:
+        except (sqlite3.DatabaseError, _QuickCheckFailed) as e:
             text = " ".join(str(e).split())[:200]
-            if isinstance(e, _Damaged) or "malformed" in text:
+            if isinstance(e, _QuickCheckFailed) or "malformed" in text:
                 raise _damaged(where, text) from None
             raise DataError(
                 f"not a broadbench results store ({text})",
@@ -254,6 +254,13 @@ class ResultsStore:
                 db = sqlite3.connect(uri + "?immutable=1", uri=True, isolation_level=None)
         db.execute(f"PRAGMA busy_timeout = {int(BUSY_TIMEOUT_S * 1000)}")
         return db
+
+    @property
+    def _verified(self) -> bool:
+        """Whether rows carry checksums to verify, known once the store is open (a store older than
+        schema 3 read without migrating has none)."""
+        self._conn()
+        return self._checksums
 
     def close(self) -> None:
         if self._db is not None and self._pid == os.getpid():
@@ -467,7 +474,7 @@ class ResultsStore:
             ii, jj = np.array([h[0] for h in hits]), np.array([h[1] for h in hits])
             values = np.array([h[2][3:7] for h in hits], dtype=float)
             statuses = [h[2][7] for h in hits]
-            if self._checksums:  # the rows used, each key and trial summed once rather than per row
+            if self._verified:  # the rows used, each key and trial summed once rather than per row
                 texts = [
                     _text_sums(keys_in_order)[ii],
                     _text_sums([t.name for t in trials])[jj],
@@ -616,10 +623,9 @@ class ResultsStore:
         self, algorithm: str, variant: str, version: str, trial_names: list[str], params: list[str] | None
     ) -> list[tuple]:
         # Only the columns lookup uses, runtime next to the RMSE: fewer objects per row of a big grid.
-        self._conn()  # opened first: it tells whether the rows have checksums
         sql = (
             "SELECT params, trial, file_hash, total_rmse_deg, heading_rmse_deg, inclination_rmse_deg, runtime_s, "
-            f"status, reason, created_at, {'checksum' if self._checksums else 'NULL'} FROM results "
+            f"status, reason, created_at, {'checksum' if self._verified else 'NULL'} FROM results "
             f"WHERE algorithm=? AND variant=? AND version=? AND trial IN ({','.join('?' * len(trial_names))})"
         )
         args = [algorithm, variant, version, *trial_names]
@@ -639,10 +645,9 @@ class ResultsStore:
 
     def _flat_rows(self, where: str = "", args: Sequence = ()) -> list[dict]:
         """Rows of the flat results table (all columns), each verified against its checksum."""
-        self._conn()  # opened first: it tells whether the rows have checksums
-        checksum = "checksum" if self._checksums else "NULL"
+        checksum = "checksum" if self._verified else "NULL"
         rows = self._fetch(f"SELECT {', '.join(COLUMNS)}, {checksum} FROM results {where}", args)
-        if self._checksums and rows:
+        if self._verified and rows:
             c = list(zip(*rows, strict=True))
             _check_rows(str(self.path), c[: len(COLUMNS)], c[len(COLUMNS)], [(r[3], r[4]) for r in rows])
         return [dict(zip(COLUMNS, r[: len(COLUMNS)], strict=True)) for r in rows]
@@ -791,7 +796,7 @@ class _StoredTrial:
     groups: tuple[str, ...]
 
 
-class _Damaged(Exception):
+class _QuickCheckFailed(Exception):
     """quick_check found a problem."""
 
 
