@@ -141,3 +141,8 @@ def plugin_run(
     plugin: _PluginDescriptor,
     params: list[float],
 ) -> npt.NDArray[np.float64]: ...
+def plugin_score(
+    quats: npt.NDArray[np.float64],
+    reference: npt.NDArray[np.float64],
+    valid: npt.NDArray[np.bool_],
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]: ...

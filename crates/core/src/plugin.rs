@@ -12,7 +12,8 @@
 //! [`plugin_grid`] is the fused grid over settings × trials with the lane form of the metric
 //! ([`crate::metrics::lane`] in f64, as the built-in lane kernels; within 5e-11 relative of the
 //! exact one that [`run_plugin`]'s trajectories are scored with), which also stops a cell at the
-//! first non-finite or non-unit quaternion and says which sample it was.
+//! first non-finite or non-unit quaternion and says which sample it was. [`score_trajectories`]
+//! scores, by the same code, trajectories that another runtime stepped (the numba plugins).
 
 use std::ffi::c_void;
 use std::fmt;
@@ -20,10 +21,10 @@ use std::fmt;
 use rayon::prelude::*;
 
 use crate::error::CoreError;
-use crate::filters::{check_rate, initial_orientation, Filter, Imu};
+use crate::filters::{check_len, check_rate, initial_orientation, Filter, Imu};
 use crate::grid::TrialData;
 use crate::metrics::lane::half_error_angles;
-use crate::metrics::RmseAccumulator;
+use crate::metrics::{reference_valid, RmseAccumulator};
 use crate::quat::Quat;
 use crate::simd::{Simd, V};
 
@@ -333,11 +334,58 @@ type Lanes = V<f64, BLOCK>;
 
 type Cell = Result<[f64; 3], CellFailure>;
 
+/// The metric of up to [`BLOCK`] settings on one trial, one setting per lane, fed sample by sample:
+/// the lane metric of [`crate::metrics::lane`] in f64, as the built-in kernels score (its
+/// polynomial `atan2` is within 5e-11 relative of the exact metric; the exact one's three libm
+/// `atan2` per setting and sample were a third of a C plugin's time), and the unit-norm check.
+/// Shared by the C plugins' fused grid ([`run_block`]) and trajectories run elsewhere
+/// ([`score_trajectories`], the numba plugins).
+struct LaneScore {
+    sum: [Lanes; 3],
+    count: usize,
+}
+
+impl LaneScore {
+    fn new() -> Self {
+        LaneScore {
+            sum: [Lanes::splat(0.0); 3],
+            count: 0,
+        }
+    }
+
+    /// Scores one sample's quaternions against `r` if the sample counts; per lane, whether the
+    /// quaternion is finite and of unit norm. Lanes without a setting hold any unit quaternion.
+    #[inline(always)]
+    fn add(&mut self, q: &[Quat; BLOCK], r: Option<&Quat>) -> [bool; BLOCK] {
+        // Component-major, read element by element as the step stored them (a 16-byte load of
+        // two 8-byte stores cannot be forwarded and stalls).
+        let lanes: [Lanes; 4] = std::array::from_fn(|c| V(std::array::from_fn(|j| q[j][c])));
+        let n2 = lanes[0] * lanes[0] + lanes[1] * lanes[1] + lanes[2] * lanes[2] + lanes[3] * lanes[3];
+        if let Some(r) = r {
+            let e = half_error_angles(&lanes, r);
+            for (s, e) in self.sum.iter_mut().zip(e) {
+                *s = e.mul_add(e, *s);
+            }
+            self.count += 1;
+        }
+        n2.0.map(unit_norm)
+    }
+
+    /// Lane `j`'s RMSE `[total, heading, inclination]` in rad; NaN if no sample counted.
+    fn rmse(&self, j: usize) -> [f64; 3] {
+        let sum_sq = [self.sum[0].0[j], self.sum[1].0[j], self.sum[2].0[j]];
+        RmseAccumulator {
+            sum_sq,
+            count: self.count,
+        }
+        .rmse()
+        .map(|half| 2.0 * half)
+    }
+}
+
 /// Up to [`BLOCK`] settings on one trial: init each, then step them sample by sample and score the
-/// block's quaternions together with the lane metric of [`crate::metrics::lane`] in f64, as the
-/// built-in kernels do (its polynomial `atan2` is within 5e-11 relative of the exact metric; the
-/// exact one's three libm `atan2` per setting and sample were a third of the time). A setting that
-/// fails stops there; the others go on.
+/// block's quaternions together by [`LaneScore`]. A setting that fails stops there; the others go
+/// on.
 fn run_block<R: Copy>(step: StepFn<R>, settings: &[PluginParams], t: &TrialData<'_>, samples: &[[R; 9]]) -> Vec<Cell> {
     let n = settings.len();
     if samples.is_empty() {
@@ -358,8 +406,7 @@ fn run_block<R: Copy>(step: StepFn<R>, settings: &[PluginParams], t: &TrialData<
     let states: Vec<*mut c_void> = filters.iter_mut().map(|f| f.state_ptr()).collect();
     // Lanes past `n` keep `q0`, a unit quaternion; their sums are dropped.
     let mut q = [q0; BLOCK];
-    let mut sum = [Lanes::splat(0.0); 3];
-    let mut count = 0usize;
+    let mut score = LaneScore::new();
     for (k, s) in samples.iter().enumerate() {
         for j in 0..n {
             if out[j].is_none() {
@@ -376,32 +423,78 @@ fn run_block<R: Copy>(step: StepFn<R>, settings: &[PluginParams], t: &TrialData<
                 };
             }
         }
-        // Component-major, read element by element as the step stored them (a 16-byte load of
-        // two 8-byte stores cannot be forwarded and stalls).
-        let lanes: [Lanes; 4] = std::array::from_fn(|c| V(std::array::from_fn(|j| q[j][c])));
-        let n2 = lanes[0] * lanes[0] + lanes[1] * lanes[1] + lanes[2] * lanes[2] + lanes[3] * lanes[3];
+        let unit = score.add(&q, t.counts(k).then(|| &t.q_ref[k]));
         for j in 0..n {
-            if out[j].is_none() && !unit_norm(n2.0[j]) {
+            if out[j].is_none() && !unit[j] {
                 out[j] = Some(Err(CellFailure::BadQuat { sample: k, q: q[j] }));
             }
         }
-        if t.counts(k) {
-            let e = half_error_angles(&lanes, &t.q_ref[k]);
-            for m in 0..3 {
-                sum[m] = e[m].mul_add(e[m], sum[m]);
-            }
-            count += 1;
-        }
     }
-    out.into_iter()
-        .enumerate()
-        .map(|(j, o)| {
-            o.unwrap_or_else(|| {
-                let sum_sq = [sum[0].0[j], sum[1].0[j], sum[2].0[j]];
-                Ok(RmseAccumulator { sum_sq, count }.rmse().map(|half| 2.0 * half))
-            })
-        })
-        .collect()
+    (0..n).map(|j| out[j].unwrap_or_else(|| Ok(score.rmse(j)))).collect()
+}
+
+/// Scores trajectories run elsewhere, `quats` sample-major: the `n_settings` quaternions of sample
+/// 0, then those of sample 1, … (a C-contiguous `(N, L, 4)` array), against the reference `q_ref`
+/// over the samples where `valid` is true and the reference is finite. Per setting the RMSE
+/// `[total, heading, inclination]` in rad, or the first sample whose quaternion is NaN/Inf or not
+/// of unit norm: the numbers [`plugin_grid`] gives for the same trajectories, by the same code.
+pub fn score_trajectories(
+    quats: &[Quat],
+    n_settings: usize,
+    q_ref: &[Quat],
+    valid: &[bool],
+) -> Result<Vec<Cell>, CoreError> {
+    check_len("movement", q_ref.len(), valid.len())?;
+    check_len("trajectory quaternions", q_ref.len() * n_settings, quats.len())?;
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::Isa::detect() != crate::simd::Isa::Portable {
+        // SAFETY: the CPU has AVX2 and FMA (`Isa::detect`).
+        return Ok(unsafe { score_avx2(quats, n_settings, q_ref, valid) });
+    }
+    Ok(score(quats, n_settings, q_ref, valid))
+}
+
+/// [`score`] in AVX2 encoding: a `V<f64, 4>` in one register instead of two. The same IEEE
+/// operations (Rust never fuses `a·b + c`), so the same bits as the baseline build.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn score_avx2(quats: &[Quat], n_settings: usize, q_ref: &[Quat], valid: &[bool]) -> Vec<Cell> {
+    score(quats, n_settings, q_ref, valid)
+}
+
+#[inline(always)]
+fn score(quats: &[Quat], n_settings: usize, q_ref: &[Quat], valid: &[bool]) -> Vec<Cell> {
+    let mut out = Vec::with_capacity(n_settings);
+    for first in (0..n_settings).step_by(BLOCK) {
+        let m = BLOCK.min(n_settings - first);
+        let mut score = LaneScore::new();
+        let mut bad: [Option<(usize, Quat)>; BLOCK] = [None; BLOCK];
+        // Lanes past `m` hold the identity: unit, and their sums are dropped.
+        let mut q = [[1.0, 0.0, 0.0, 0.0]; BLOCK];
+        for (k, r) in q_ref.iter().enumerate() {
+            let row = &quats[k * n_settings + first..][..m];
+            let counts = valid[k] && reference_valid(r);
+            // A full block is read where it lies: copied first, it would be loaded back before the
+            // copy's stores retire.
+            let unit = match <&[Quat; BLOCK]>::try_from(row) {
+                Ok(full) => score.add(full, counts.then_some(r)),
+                Err(_) => {
+                    q[..m].copy_from_slice(row);
+                    score.add(&q, counts.then_some(r))
+                }
+            };
+            for j in 0..m {
+                if bad[j].is_none() && !unit[j] {
+                    bad[j] = Some((k, q[j]));
+                }
+            }
+        }
+        out.extend((0..m).map(|j| match bad[j] {
+            Some((sample, q)) => Err(CellFailure::BadQuat { sample, q }),
+            None => Ok(score.rmse(j)),
+        }));
+    }
+    out
 }
 
 fn run_tasks<R: Copy + Send + Sync>(
@@ -587,6 +680,79 @@ pub(crate) mod tests {
         let traj = run_plugin(&settings[1], &imu, 100.0).unwrap().unwrap();
         let builtin_traj = crate::filters::run::<Madgwick<f32>>(&builtin[1], &imu, 100.0, None).unwrap();
         assert_eq!(traj, builtin_traj);
+    }
+
+    /// Trajectories scored in bulk: the fused grid's numbers bit for bit (the same lane code on
+    /// the same quaternions; on an AVX2 CPU also the AVX2 build against the baseline one), and
+    /// within the lane metric's bound of the exact scalar metric.
+    #[test]
+    fn scored_trajectories_match_the_grid_and_the_exact_metric() {
+        let mut owned = trial(600);
+        // A lost reference on a movement sample must not count.
+        owned.q_ref[400] = [f64::NAN; 4];
+        let trials = [view(&owned)];
+        let betas = [0.01, 0.1, 0.5, 0.03, 0.2, 1.0];
+        let settings: Vec<PluginParams> = betas
+            .iter()
+            .map(|b| PluginParams::new(plugin(), &[*b]).unwrap())
+            .collect();
+        let imu = trials[0].imu;
+        let runs: Vec<Vec<Quat>> = settings
+            .iter()
+            .map(|p| run_plugin(p, &imu, 100.0).unwrap().unwrap())
+            .collect();
+        let n = imu.len();
+        // Sample-major (N, L, 4), as the numba driver writes it.
+        let quats: Vec<Quat> = (0..n * betas.len())
+            .map(|i| runs[i % betas.len()][i / betas.len()])
+            .collect();
+        let got = score_trajectories(&quats, betas.len(), &owned.q_ref, &owned.movement).unwrap();
+        let grid = plugin_grid(&trials, &settings).unwrap();
+        for (j, (g, w)) in got.iter().zip(&grid).enumerate() {
+            let (g, w) = (g.unwrap(), w.unwrap());
+            assert!((0..3).all(|m| g[m].to_bits() == w[m].to_bits()), "{g:?} vs {w:?}");
+            let exact = crate::metrics::trial_rmse(&runs[j], &owned.q_ref, &owned.movement).unwrap();
+            // The lane metric's polynomial atan2 is within 5e-11 relative of libm's (see above).
+            assert!(
+                (0..3).all(|m| (g[m] - exact[m]).abs() <= 1e-10 * exact[m]),
+                "{g:?} vs {exact:?}"
+            );
+        }
+        assert!(score_trajectories(&quats[1..], betas.len(), &owned.q_ref, &owned.movement).is_err());
+    }
+
+    #[test]
+    fn scored_trajectories_name_the_first_bad_sample() {
+        let owned = trial(300);
+        let imu = view(&owned).imu;
+        let run = run_plugin(&PluginParams::new(plugin(), &[0.1]).unwrap(), &imu, 100.0)
+            .unwrap()
+            .unwrap();
+        let n_settings = 5;
+        let mut quats: Vec<Quat> = (0..300 * n_settings).map(|i| run[i / n_settings]).collect();
+        // Setting 1 turns NaN at sample 120, setting 4 (in the second block of lanes) is off unit
+        // norm at 200, just past the tolerance, and unit again after it; setting 2 is once just
+        // inside the tolerance, which passes.
+        for k in 120..300 {
+            quats[k * n_settings + 1] = [f64::NAN; 4];
+        }
+        quats[200 * n_settings + 4] = run[200].map(|v| v * (1.0 + 1.1 * UNIT_TOLERANCE));
+        quats[250 * n_settings + 4] = [1.0, 0.0, 0.0, 0.0];
+        quats[150 * n_settings + 2] = run[150].map(|v| v * (1.0 + 0.9 * UNIT_TOLERANCE));
+        let got = score_trajectories(&quats, n_settings, &owned.q_ref, &owned.movement).unwrap();
+        assert!(
+            matches!(got[1], Err(CellFailure::BadQuat { sample: 120, .. })),
+            "{:?}",
+            got[1]
+        );
+        assert!(
+            matches!(got[4], Err(CellFailure::BadQuat { sample: 200, .. })),
+            "{:?}",
+            got[4]
+        );
+        let good = got[0].unwrap();
+        assert_eq!(got[3].unwrap(), good);
+        assert!(got[2].is_ok(), "{:?}", got[2]);
     }
 
     #[test]

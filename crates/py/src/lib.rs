@@ -425,6 +425,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fusion::fusion_grid, m)?)?;
     m.add_function(wrap_pyfunction!(plugin::plugin_grid, m)?)?;
     m.add_function(wrap_pyfunction!(plugin::plugin_run, m)?)?;
+    m.add_function(wrap_pyfunction!(plugin::plugin_score, m)?)?;
     m.add("PLUGIN_ABI_VERSION", broadbench_core::plugin::ABI_VERSION)?;
     m.add("PLUGIN_MAX_PARAMS", broadbench_core::plugin::MAX_PARAMS)?;
     Ok(())

@@ -2,11 +2,11 @@
 //! `broadbench_init` / `broadbench_step` with the layout its info struct declares.
 
 use broadbench_core::plugin::{self, InitFn, Plugin, PluginParams, Step, StepFn};
-use numpy::{PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::{imu, to_array2, to_array3, trial_views, value_error, GridTrial, ImuArrays};
+use crate::{imu, rows, to_array2, to_array3, trial_views, value_error, GridTrial, ImuArrays};
 
 /// `(init address, step address, sizeof(bb_real), state bytes)`, as `broadbench.algorithms.cplugin` reads them.
 type Descriptor = (usize, usize, u32, usize);
@@ -99,4 +99,55 @@ pub fn plugin_run<'py>(
         .map_err(value_error)?
         .map_err(|e| PyValueError::new_err(e.to_string()))?;
     Ok(to_array2(py, out))
+}
+
+/// RMSE (L, 3) and first bad sample (L,) per setting.
+type Scores<'py> = (Bound<'py, numpy::PyArray2<f64>>, Bound<'py, PyArray1<i64>>);
+
+/// Scores the trajectories of L settings on one trial, `quats` (N, L, 4) C-contiguous, against
+/// `reference` (N, 4) over the samples where `valid` (N,) is true and the reference is finite: per
+/// setting the RMSE in rad (L, 3), NaN for a failed one, and the first sample whose quaternion is
+/// NaN/Inf or not of unit norm (L,), -1 for none. The numba plugins' grid scores by this.
+#[pyfunction]
+pub fn plugin_score<'py>(
+    py: Python<'py>,
+    quats: PyReadonlyArray3<'py, f64>,
+    reference: PyReadonlyArray2<'py, f64>,
+    valid: PyReadonlyArray1<'py, bool>,
+) -> PyResult<Scores<'py>> {
+    let shape = quats.shape();
+    if shape[2] != 4 {
+        return Err(PyValueError::new_err(format!(
+            "quats: has shape ({}, {}, {}), expected (N, L, 4)",
+            shape[0], shape[1], shape[2]
+        )));
+    }
+    let flat = quats
+        .as_slice()
+        .map_err(|_| PyValueError::new_err("quats: must be C-contiguous (use numpy.ascontiguousarray)"))?;
+    // SAFETY: [f64; 4] has the alignment of f64 and size 32; `flat` holds exactly N·L·4 values.
+    let q = unsafe { std::slice::from_raw_parts(flat.as_ptr() as *const [f64; 4], shape[0] * shape[1]) };
+    let r = rows::<4>(&reference, "reference")?;
+    let v = valid
+        .as_slice()
+        .map_err(|_| PyValueError::new_err("valid: must be C-contiguous"))?;
+    let cells = py
+        .detach(|| plugin::score_trajectories(q, shape[1], r, v))
+        .map_err(value_error)?;
+    let mut bad = Vec::with_capacity(cells.len());
+    let rmse = cells
+        .into_iter()
+        .map(|c| match c {
+            Ok(r) => {
+                bad.push(-1);
+                r
+            }
+            Err(plugin::CellFailure::BadQuat { sample, .. }) => {
+                bad.push(sample as i64);
+                [f64::NAN; 3]
+            }
+            Err(e) => unreachable!("scoring fails only on quaternions: {e}"),
+        })
+        .collect();
+    Ok((to_array2(py, rmse), PyArray1::from_vec(py, bad)))
 }
