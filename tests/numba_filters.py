@@ -1,6 +1,6 @@
 """x-io's Mahony and Madgwick as numba plugins, transcribed from crates/core/src/filters/{mahony,madgwick}.rs
 operation by operation (float64), to be compared with the built-in ``mahony --variant f64`` and
-``madgwick --variant fixed64``; plus a plugin that fails on purpose.
+``madgwick --variant fixed64``; plus plugins that fail on purpose.
 
 State in x-io's NWU frame (``frame="nwu"``): the built-ins rotate their output into ENU the same way.
 """
@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 import numba
+import numpy as np
 
 from broadbench.algorithms import Param, numba_filter
 from broadbench.algorithms.complementary import MADGWICK_PARAMS, MAHONY_PARAMS
@@ -174,3 +175,33 @@ class Faulty:
             raise ValueError("beta >= 8 refused")
         if params[0] >= 5.0 and state[3] > -2.0:
             state[0] = math.nan
+
+
+@numba_filter(
+    "numba-breaks",
+    params=[Param("at", 0.0, "sample", (0.0, 1e9)), Param("scale", 1.0, "", (-1.0, 2.0))],
+    state_size=5,
+)
+class Breaks:
+    """Holds its start; after sample ``at`` its quaternion is scaled by ``scale``, NaN for a negative one."""
+
+    def init(state, params, rate, q0, gyr, acc, mag):
+        for i in range(4):
+            state[i] = q0[i]
+        # state[4] counts the samples (zeroed by the driver)
+
+    def step(state, params, dt, gyr, acc, mag):
+        if state[4] == params[0]:
+            for i in range(4):
+                state[i] = state[i] * params[1] if params[1] >= 0.0 else math.nan
+        state[4] += 1.0
+
+
+@numba_filter(
+    "numba-breaks32",
+    params=[Param("at", 0.0, "sample", (0.0, 1e9)), Param("scale", 1.0, "", (-1.0, 2.0))],
+    state_size=5,
+    dtype=np.float32,
+)
+class Breaks32(Breaks):
+    """:class:`Breaks` in float32."""

@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import numba_filters  # registers numba-mahony, numba-madgwick, numba-faulty)
+import numba_filters  # registers numba-mahony, numba-madgwick, numba-faulty, numba-breaks(32)
 from broadbench.algorithms import get, numba_filter
+from broadbench.checks import ESTIMATE_NORM_TOL
 from broadbench.errors import SelectionError
 from broadbench.evaluation import evaluate_grid
 from broadbench.execution import run_grid
@@ -82,6 +83,28 @@ def test_failures_are_cells_and_results_resume(dataset, tmp_path):
     assert again.computed == 0 and again.reused == 6
     np.testing.assert_array_equal(again.grid.rmse_deg, g.rmse_deg)
     assert again.grid.reasons == g.reasons
+
+
+@pytest.mark.parametrize("plugin", ["numba-breaks", "numba-breaks32"])
+def test_a_quaternion_gone_bad_mid_trial_fails_its_cell_naming_the_sample(plugin, dataset):
+    # (sample, scale) per setting: NaN from 500 and 900, just past the unit-norm tolerance from 700,
+    # just inside it from 300; six settings span a block of four and a padded one, and both lanes of
+    # the driver.
+    tol = ESTIMATE_NORM_TOL
+    breaks = [(0, 1.0), (500, -1.0), (0, 1.0), (700, 1 + 1.1 * tol), (300, 1 + 0.9 * tol), (900, -1.0)]
+    trials = dataset.trials("2,3")
+    settings = [{"at": float(at), "scale": scale} for at, scale in breaks]
+    grid = evaluate_grid(trials, plugin, settings)
+    for j, t in enumerate(trials):
+        for i, sample in ((1, 500), (3, 700), (5, 900)):
+            assert grid.status[i, j] == "failed"
+            assert f"quaternion is NaN/Inf or not of unit norm at sample {sample}" in grid.reasons[(i, j)]
+        # The held start scored by the exact metric; the grid's lane metric is within 5e-11 relative of
+        # it, and a quaternion scaled within the tolerance scores as the unit one (the angles are ratios).
+        r = trial_rmse(get(plugin).estimate(t, **settings[0]), t.opt_quat, t.movement)
+        for i in (0, 2, 4):
+            assert grid.status[i, j] == "ok"
+            np.testing.assert_allclose(grid.rmse_deg[i, j], [r.total, r.heading, r.inclination], rtol=1e-10)
 
 
 PLUGIN = """

@@ -18,11 +18,14 @@ Madgwick/Mahony start from, read-only), already in the plugin's ``frame`` (the e
 
 broadbench writes a grid driver around them into the user cache directory (one file per plugin
 source, so editing the plugin's file gives a new driver; numba's ``cache=True`` keeps the machine
-code there, so a second run does not compile). The driver runs blocks of two settings on one trial,
+code there, so a second run does not compile). The driver runs two settings on one trial,
 interleaved sample by sample (a filter step is a serial chain; independent chains keep the
-CPU busy), with the error metric of ``crates/core/src/metrics.rs`` (``q ⊗ r*``, ``atan2`` form,
-squares summed in float64 over the movement samples) accumulated in the loop: no trajectory is
-written. The blocks run on a thread pool over all cores, with the GIL released (``nogil``).
+CPU busy), and writes each one's quaternion after every sample (as float64) into a buffer of four
+settings; the core then scores the four together (``_core.plugin_score``), with the lane metric
+the C plugins' grid uses (``crates/core/src/plugin.rs``: ``q ⊗ r*``, polynomial ``atan2`` within
+5e-11 relative of the exact metric, squares summed in float64 over the movement samples). Keeping
+the metric out of the numba code spares its compile and the libm ``atan2`` calls. The blocks run on
+a thread pool over all cores, the driver and the scoring with the GIL released.
 
 A quaternion that is NaN/Inf or not of unit norm (|‖q‖ − 1| > 0.01, as for other plugins) fails
 its cell with the sample; an exception raised inside ``step`` fails the cells it was raised in.
@@ -47,17 +50,19 @@ from pathlib import Path
 
 import numpy as np
 
+from broadbench import _core
 from broadbench.algorithms.spec import Algorithm, Dims, Param
-from broadbench.checks import ESTIMATE_NORM_TOL
 from broadbench.errors import SelectionError
 from broadbench.frames import _TO_ENU, EarthFrame, quat_conj, quat_mul
 
 EXTRA_HINT = "pip install 'broadbench[numba]'"
 SETTINGS_PER_BLOCK = 2
-"""Settings one driver call steps side by side on one trial (independent dependency chains). Four ran
-as fast as two (77 against 79 ns a Madgwick step) and took 0.6 s longer to compile; one compiled 0.3–0.5 s
-of CPU faster and stepped 13 % slower, which a 30-setting search loses again on its two cores."""
-UNIT_TOL = ESTIMATE_NORM_TOL  # the driver scores only what check_estimate would pass
+"""Settings one driver call steps side by side on one trial (independent dependency chains). Four
+stepped slower than two (Madgwick and Mahony, measured with the metric in the core) and compiled longer;
+one compiled a little faster and stepped markedly slower, which a 30-setting search loses again."""
+SCORE_LANES = 4
+"""Settings scored by one call of the core's lane metric: its lane width, since scoring two settings
+costs as much as four. Filled by consecutive driver calls of SETTINGS_PER_BLOCK into one buffer."""
 
 _ATTR = "__broadbench_algorithm__"
 _SCRATCH: tempfile.TemporaryDirectory | None = None
@@ -96,8 +101,8 @@ def _in(dtype, ndim):
 
 
 _SIG_GRID = numba.void(
-    numba.{t}, _in(numba.{t}, 1), *[_in(numba.{t}, 2)] * 3, _in(numba.float64, 2), _in(numba.boolean, 1),
-    numba.int64, *[numba.{t}[::1]] * (2 * {lanes} + 3), numba.float64[:, ::1], numba.int64[::1],
+    numba.{t}, _in(numba.{t}, 1), *[_in(numba.{t}, 2)] * 3, numba.int64, numba.int64,
+    *[numba.{t}[::1]] * (2 * {lanes} + 3), numba.float64[:, :, ::1],
 )
 
 
@@ -120,13 +125,12 @@ def trajectory(params, rate, q0, gyr, acc, mag, out):
 
 
 @numba.njit(_SIG_GRID, nogil=True, cache=True, error_model="numpy", no_cfunc_wrapper=True)
-def grid(rate, q0, gyr, acc, mag, ref, valid, m, {lane_args}, g, a, h, out, bad):
+def grid(rate, q0, gyr, acc, mag, m, o, {lane_args}, g, a, h, out):
     """Up to {lanes} settings (m of them; state s{{j}} zeroed, parameters p{{j}}) on one trial, stepped side
     by side sample by sample (g, a, h: the sample's three vectors; the caller allocates every array, so
-    that no NumPy allocation needs compiling here): per setting the squared errors [total, heading,
-    inclination] summed over the valid samples into out, the first bad sample into bad (-1 on entry)."""
+    that no NumPy allocation needs compiling here): setting j's quaternion after sample k into
+    out[k, o + j] (float64), which the caller scores."""
     n = gyr.shape[0]
-{lane_setup}
     dt = T(1.0) / rate
     for k in range(n):
         for i in range(3):
@@ -134,38 +138,15 @@ def grid(rate, q0, gyr, acc, mag, ref, valid, m, {lane_args}, g, a, h, out, bad)
         if k == 0:
 {lane_init}
 {lane_step}
-        use = valid[k]
-        rw, rx, ry, rz = ref[k, 0], -ref[k, 1], -ref[k, 2], -ref[k, 3]
-{lane_score}
-{lane_out}
+{lane_store}
 '''
 
 
-_LANE_SETUP = "    t{j}0 = t{j}1 = t{j}2 = 0.0"
-_LANE_OUT = "    out[{j}, 0], out[{j}, 1], out[{j}, 2] = t{j}0, t{j}1, t{j}2"
 _LANE_INIT = "            _init(s{j}, p{j}, rate, q0, g, a, h)"
 _LANE_STEP = "        _step(s{j}, p{j}, dt, g, a, h)"
-_LANE_SCORE = """\
-        w, x, y, z = float(s{j}[0]), float(s{j}[1]), float(s{j}[2]), float(s{j}[3])
-        nn = w * w + x * x + y * y + z * z
-        if not ({lo} <= nn <= {hi}):  # also NaN
-            if bad[{j}] < 0:
-                bad[{j}] = k
-        elif use:
-            # q ⊗ r*, then the atan2 angles of metrics.rs
-            ew = abs(w * rw - x * rx - y * ry - z * rz)
-            ex = w * rx + x * rw + y * rz - z * ry
-            ey = w * ry - x * rz + y * rw + z * rx
-            ez = w * rz + x * ry - y * rx + z * rw
-            xy = math.sqrt(ex * ex + ey * ey)
-            wz = math.sqrt(ew * ew + ez * ez)
-            v = math.sqrt(xy * xy + ez * ez)
-            e0 = 2.0 * math.atan2(v, ew)
-            e1 = 2.0 * math.atan2(abs(ez), ew)
-            e2 = 2.0 * math.atan2(xy, wz)
-            t{j}0 += e0 * e0
-            t{j}1 += e1 * e1
-            t{j}2 += e2 * e2"""
+_LANE_STORE = """\
+        for i in range(4):
+            out[k, o + {j}, i] = s{j}[i]"""
 
 
 def _lanes(template: str, guard: str, **fmt) -> str:
@@ -209,7 +190,6 @@ def numba_filter(
 
 
 def _driver_source(label: str, module: str, qualname: str, dtype: str, state_size: int) -> str:
-    lo, hi = (1 - UNIT_TOL) ** 2, (1 + UNIT_TOL) ** 2
     return _DRIVER.format(
         reference=label,
         module=module,
@@ -219,11 +199,9 @@ def _driver_source(label: str, module: str, qualname: str, dtype: str, state_siz
         state_size=state_size,
         lanes=SETTINGS_PER_BLOCK,
         lane_args=", ".join(f"s{j}, p{j}" for j in range(SETTINGS_PER_BLOCK)),
-        lane_setup=_lanes(_LANE_SETUP, ""),
-        lane_out=_lanes(_LANE_OUT, "    if m > {j}:"),
         lane_init=_lanes(_LANE_INIT, "            if m > {j}:"),
         lane_step=_lanes(_LANE_STEP, "        if m > {j}:"),
-        lane_score=_lanes(_LANE_SCORE, "        if m > {j}:", lo=repr(lo), hi=repr(hi)),
+        lane_store=_lanes(_LANE_STORE, "        if m > {j}:"),
     )
 
 
@@ -375,7 +353,7 @@ class NumbaFilter:
 
     def grid(self, trials, settings: list[dict], threads: int | None = None):
         """(S, T, 3) RMSE in rad and the reasons of failed cells; blocks of settings × trials on a
-        thread pool (the driver releases the GIL)."""
+        thread pool (the driver and the scoring release the GIL)."""
         driver = self.driver()
         vectors = np.array([self._vector(s) for s in settings], dtype=self.dtype).reshape(len(settings), -1)
         out = np.full((len(settings), len(trials), 3), np.nan)
@@ -383,22 +361,27 @@ class NumbaFilter:
         prepared = []
         for t in trials:
             rate, q0, gyr, acc, mag = self._prepare(t)
-            ref = np.asarray(t.opt_quat, dtype=np.float64)
-            valid = np.ascontiguousarray(np.asarray(t.movement, dtype=bool) & np.isfinite(ref).all(axis=1))
-            ref = np.where(np.isfinite(ref), ref, 0.0)
-            ref = np.ascontiguousarray(quat_mul(quat_conj(_TO_ENU[self.frame]), ref))
-            prepared.append((rate, q0, gyr, acc, mag, ref, valid, int(valid.sum())))
+            # Rows lost by the optical tracking stay NaN, which the scoring skips.
+            ref = np.ascontiguousarray(quat_mul(quat_conj(_TO_ENU[self.frame]), np.asarray(t.opt_quat, np.float64)))
+            prepared.append((rate, q0, gyr, acc, mag, ref, np.ascontiguousarray(t.movement, dtype=bool)))
         # Longest trials first, so that the pool does not end waiting on one long block.
         order = sorted(range(len(trials)), key=lambda j: -len(prepared[j][2]))
         blocks = [
-            (j, list(range(i, min(i + SETTINGS_PER_BLOCK, len(settings)))))
+            (j, list(range(i, min(i + SCORE_LANES, len(settings)))))
             for j in order
-            for i in range(0, len(settings), SETTINGS_PER_BLOCK)
+            for i in range(0, len(settings), SCORE_LANES)
         ]
+        # One trajectory buffer per thread, sized for the longest trial and reused for every block.
+        longest = max((len(p[2]) for p in prepared), default=0)
+        buffers = threading.local()
 
         def run(block) -> None:
             j, rows = block
-            self._run_block(driver, vectors, rows, j, prepared[j], out, reasons)
+            flat = getattr(buffers, "flat", None)
+            if flat is None:
+                flat = buffers.flat = np.empty(longest * SCORE_LANES * 4)
+            quats = flat[: len(prepared[j][2]) * len(rows) * 4].reshape(-1, len(rows), 4)
+            self._run_block(driver, vectors, rows, j, prepared[j], quats, out, reasons)
 
         workers = threads or len(os.sched_getaffinity(0))
         if workers == 1 or len(blocks) == 1:
@@ -409,25 +392,40 @@ class NumbaFilter:
                 list(pool.map(run, blocks))
         return out, reasons
 
-    def _run_block(self, driver, vectors, rows, j, prepared, out, reasons) -> None:
-        rate, q0, gyr, acc, mag, ref, valid, count = prepared
-        sums = np.empty((len(rows), 3))
-        bad = np.full(len(rows), -1, dtype=np.int64)
-        lanes = []  # state and parameters per lane; lanes past the block's rows are not stepped
-        for i in range(SETTINGS_PER_BLOCK):
-            lanes += [np.zeros(self.state_size, self.dtype), vectors[rows[min(i, len(rows) - 1)]].copy()]
+    def _run_block(self, driver, vectors, rows, j, prepared, quats, out, reasons) -> None:
+        """The settings ``rows`` on trial ``j``: their trajectories into ``quats`` (N, len(rows), 4),
+        by driver calls of up to SETTINGS_PER_BLOCK settings, then scored together."""
+        rate, q0, gyr, acc, mag, ref, valid = prepared
         imu = np.empty((3, 3), self.dtype)
-        try:
-            driver.grid(rate, q0, gyr, acc, mag, ref, valid, len(rows), *lanes, *imu, sums, bad)
-        except Exception as e:  # noqa: BLE001  (raised in the user's step: retry alone, fail only its cells)
-            if len(rows) > 1:
-                for r in rows:
-                    self._run_block(driver, vectors, [r], j, prepared, out, reasons)
-                return
-            reasons[(rows[0], j)] = " ".join(f"{type(e).__name__}: {e}".split())[:300]
+
+        def step(lanes: list[int]) -> None:
+            args = []  # state and parameters per driver lane; lanes past `lanes` are not stepped
+            for i in range(SETTINGS_PER_BLOCK):
+                args += [np.zeros(self.state_size, self.dtype), vectors[rows[lanes[min(i, len(lanes) - 1)]]].copy()]
+            driver.grid(rate, q0, gyr, acc, mag, len(lanes), lanes[0], *args, *imu, quats)
+
+        failed = set()
+
+        def step_or_retry(lanes: list[int]) -> None:
+            try:
+                step(lanes)
+            except Exception as e:  # noqa: BLE001  (raised in the user's step: retry alone, fail only its cells)
+                if len(lanes) > 1:
+                    for lane in lanes:
+                        step_or_retry([lane])
+                    return
+                reasons[(rows[lanes[0]], j)] = " ".join(f"{type(e).__name__}: {e}".split())[:300]
+                failed.add(lanes[0])
+
+        for i in range(0, len(rows), SETTINGS_PER_BLOCK):
+            step_or_retry(list(range(i, min(i + SETTINGS_PER_BLOCK, len(rows)))))
+        if len(failed) == len(rows):
             return
+        rmse, bad = _core.plugin_score(quats, ref, valid)
         for i, r in enumerate(rows):
+            if i in failed:
+                continue
             if bad[i] >= 0:
                 reasons[(r, j)] = f"quaternion is NaN/Inf or not of unit norm at sample {int(bad[i])}"
             else:
-                out[r, j] = np.sqrt(sums[i] / count) if count else np.nan
+                out[r, j] = rmse[i]
