@@ -386,6 +386,7 @@ impl LaneScore {
 /// Up to [`BLOCK`] settings on one trial: init each, then step them sample by sample and score the
 /// block's quaternions together by [`LaneScore`]. A setting that fails stops there; the others go
 /// on.
+#[inline(always)]
 fn run_block<R: Copy>(step: StepFn<R>, settings: &[PluginParams], t: &TrialData<'_>, samples: &[[R; 9]]) -> Vec<Cell> {
     let n = settings.len();
     if samples.is_empty() {
@@ -431,6 +432,33 @@ fn run_block<R: Copy>(step: StepFn<R>, settings: &[PluginParams], t: &TrialData<
         }
     }
     (0..n).map(|j| out[j].unwrap_or_else(|| Ok(score.rmse(j)))).collect()
+}
+
+/// [`run_block`] in AVX2 encoding where the CPU has it, as [`score_trajectories`] scores: the same
+/// bits (the plugin's own code is compiled by the user's compiler, not here).
+fn run_block_dispatch<R: Copy>(
+    step: StepFn<R>,
+    settings: &[PluginParams],
+    t: &TrialData<'_>,
+    samples: &[[R; 9]],
+) -> Vec<Cell> {
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::Isa::detect() != crate::simd::Isa::Portable {
+        // SAFETY: the CPU has AVX2 and FMA (`Isa::detect`).
+        return unsafe { run_block_avx2(step, settings, t, samples) };
+    }
+    run_block(step, settings, t, samples)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn run_block_avx2<R: Copy>(
+    step: StepFn<R>,
+    settings: &[PluginParams],
+    t: &TrialData<'_>,
+    samples: &[[R; 9]],
+) -> Vec<Cell> {
+    run_block(step, settings, t, samples)
 }
 
 /// Scores trajectories run elsewhere, `quats` sample-major: the `n_settings` quaternions of sample
@@ -485,7 +513,7 @@ fn score(quats: &[Quat], n_settings: usize, q_ref: &[Quat], valid: &[bool]) -> V
             };
             for j in 0..m {
                 if bad[j].is_none() && !unit[j] {
-                    bad[j] = Some((k, q[j]));
+                    bad[j] = Some((k, row[j]));
                 }
             }
         }
@@ -514,7 +542,7 @@ fn run_tasks<R: Copy + Send + Sync>(
         .into_par_iter()
         .map(|(t, b)| {
             let chunk = &settings[b * BLOCK..((b + 1) * BLOCK).min(settings.len())];
-            ((t, b), run_block(step, chunk, &trials[t], &prepared[t]))
+            ((t, b), run_block_dispatch(step, chunk, &trials[t], &prepared[t]))
         })
         .collect();
     let mut out = vec![Ok([f64::NAN; 3]); settings.len() * n_t];
@@ -719,6 +747,17 @@ pub(crate) mod tests {
             );
         }
         assert!(score_trajectories(&quats[1..], betas.len(), &owned.q_ref, &owned.movement).is_err());
+        #[cfg(target_arch = "x86_64")]
+        if crate::simd::Isa::detect() != crate::simd::Isa::Portable {
+            // The dispatch above took the AVX2 builds: the baseline ones give the same bits.
+            let baseline = score(&quats, betas.len(), &owned.q_ref, &owned.movement);
+            assert_eq!(baseline, got);
+            let samples = interleave(&imu, |v| v as f32);
+            let Step::F32(step) = settings[0].plugin.step else { unreachable!() };
+            let block = run_block(step, &settings[..4], &trials[0], &samples);
+            assert_eq!(block, unsafe { run_block_avx2(step, &settings[..4], &trials[0], &samples) });
+            assert_eq!(block, grid[..4]);
+        }
     }
 
     #[test]
@@ -750,6 +789,9 @@ pub(crate) mod tests {
             "{:?}",
             got[4]
         );
+        // The failure carries the quaternion that failed (its norm is in the message).
+        let Err(CellFailure::BadQuat { q, .. }) = got[4] else { unreachable!() };
+        assert_eq!(q, quats[200 * n_settings + 4]);
         let good = got[0].unwrap();
         assert_eq!(got[3].unwrap(), good);
         assert!(got[2].is_ok(), "{:?}", got[2]);
