@@ -753,9 +753,13 @@ pub(crate) mod tests {
             let baseline = score(&quats, betas.len(), &owned.q_ref, &owned.movement);
             assert_eq!(baseline, got);
             let samples = interleave(&imu, |v| v as f32);
-            let Step::F32(step) = settings[0].plugin.step else { unreachable!() };
+            let Step::F32(step) = settings[0].plugin.step else {
+                unreachable!()
+            };
             let block = run_block(step, &settings[..4], &trials[0], &samples);
-            assert_eq!(block, unsafe { run_block_avx2(step, &settings[..4], &trials[0], &samples) });
+            assert_eq!(block, unsafe {
+                run_block_avx2(step, &settings[..4], &trials[0], &samples)
+            });
             assert_eq!(block, grid[..4]);
         }
     }
@@ -790,7 +794,9 @@ pub(crate) mod tests {
             got[4]
         );
         // The failure carries the quaternion that failed (its norm is in the message).
-        let Err(CellFailure::BadQuat { q, .. }) = got[4] else { unreachable!() };
+        let Err(CellFailure::BadQuat { q, .. }) = got[4] else {
+            unreachable!()
+        };
         assert_eq!(q, quats[200 * n_settings + 4]);
         let good = got[0].unwrap();
         assert_eq!(got[3].unwrap(), good);
