@@ -48,3 +48,19 @@ def test_the_root_help_lists_each_verb_with_its_own_summary():
         # the real command or group, not the placeholder the root lists
         assert command.name == name and (command.callback or getattr(command, "commands", None)), name
         assert (command.help or "").split("\n\n")[0] == summary, name
+
+
+@pytest.mark.parametrize("argv", [["algorithms", "--json"], ["data", "list", "--json"]])
+def test_the_garbage_collector_pauses_for_start_up_only(argv, tmp_path):
+    """The console entry pauses the cyclic collector while it starts, and the command's own work (a
+    group's subcommand too) runs with it on again, start-up's objects frozen out of its passes."""
+    code = (
+        "import atexit, gc, sys\n"
+        "from broadbench.cli.main import main\n"
+        "atexit.register(lambda: print(gc.isenabled(), gc.get_freeze_count() > 0, file=sys.stderr))\n"
+        f"sys.argv = ['broadbench', *{argv!r}]\n"
+        "main()\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert done.stderr.split()[-2:] == ["True", "True"]

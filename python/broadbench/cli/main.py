@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import gc
 import importlib
 import os
 import sys
@@ -60,7 +61,30 @@ def load_verbs(module: str) -> dict[str, Any]:
     """The commands ``broadbench.cli.<module>`` registers, built once per process."""
     app = typer.Typer()
     importlib.import_module(f"broadbench.cli.{module}").register(app)
-    return dict(typer.main.get_group(app).commands)
+    commands = dict(typer.main.get_group(app).commands)
+    _collecting(commands.values())
+    return commands
+
+
+def _collecting(commands: Any) -> None:
+    """Each command's own work (a group's subcommands' too) runs with the cyclic garbage collector on
+    (:func:`main` pauses it for start-up), over what it allocates: start-up's objects are frozen out."""
+    for command in commands:
+        _collecting(getattr(command, "commands", {}).values())
+        if command.callback is not None:
+            command.callback = _resuming_gc(command.callback)
+
+
+def _resuming_gc(callback: Any) -> Any:
+    @functools.wraps(callback)
+    def work(*args: Any, **kwargs: Any) -> Any:
+        if _state["gc_paused"]:
+            _state["gc_paused"] = False
+            gc.freeze()
+            gc.enable()
+        return callback(*args, **kwargs)
+
+    return work
 
 
 class _Verbs(TyperGroup):
@@ -94,7 +118,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     add_completion=False,
 )
-_state = {"debug": False}
+_state = {"debug": False, "gc_paused": False}
 # Usage errors (unknown command or option, bad value): click's own, or, from typer 0.22 on, those of the
 # copy of click typer vendors, which derive from typer.TyperException (click itself is then not imported).
 _USAGE_ERRORS: tuple[type[Any], ...] = (
@@ -180,6 +204,11 @@ def _report(e: Exception) -> int:
 
 
 def main() -> None:
+    # A command's process is mostly start-up: imports and option parsing allocate ~10⁶ objects that live
+    # to the end, and the collector would walk them again and again (and once more at exit) for no
+    # garbage: about a fifth of a warm `search`. It resumes when the command's own work starts.
+    gc.disable()
+    _state["gc_paused"] = True
     try:
         code = run()
         sys.stdout.flush()
@@ -187,6 +216,7 @@ def main() -> None:
         # The reader went away (`broadbench data list | head -1`): stop quietly, with no traceback at exit.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         code = 1
+    gc.freeze()  # nothing left to collect: interpreter shutdown need not walk every object again
     sys.exit(code)
 
 
