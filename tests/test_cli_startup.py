@@ -52,8 +52,8 @@ def test_the_root_help_lists_each_verb_with_its_own_summary():
 
 @pytest.mark.parametrize("argv", [["algorithms", "--json"], ["data", "list", "--json"]])
 def test_the_garbage_collector_pauses_for_start_up_only(argv, tmp_path):
-    """The console entry pauses the cyclic collector while it starts, and the command's own work (a
-    group's subcommand too) runs with it on again, start-up's objects frozen out of its passes."""
+    """The console entry pauses the cyclic collector while it starts, the command's own work (a group's
+    subcommand too) runs with it on again, and at exit every object is frozen out of the last collection."""
     code = (
         "import atexit, gc, sys\n"
         "from broadbench.cli.main import main\n"

@@ -67,8 +67,9 @@ def load_verbs(module: str) -> dict[str, Any]:
 
 
 def _collecting(commands: Any) -> None:
-    """Each command's own work (a group's subcommands' too) runs with the cyclic garbage collector on
-    (:func:`main` pauses it for start-up), over what it allocates: start-up's objects are frozen out."""
+    """Each command's own work (a group's subcommands' too) runs with the cyclic garbage collector on:
+    :func:`main` pauses it for start-up only. (Start-up's objects are not frozen out of it here: the
+    collector would then count no long-lived objects and walk the command's own ones ever more often.)"""
     for command in commands:
         _collecting(getattr(command, "commands", {}).values())
         if command.callback is not None:
@@ -80,7 +81,6 @@ def _resuming_gc(callback: Any) -> Any:
     def work(*args: Any, **kwargs: Any) -> Any:
         if _state["gc_paused"]:
             _state["gc_paused"] = False
-            gc.freeze()
             gc.enable()
         return callback(*args, **kwargs)
 
@@ -206,7 +206,7 @@ def _report(e: Exception) -> int:
 def main() -> None:
     # A command's process is mostly start-up: imports and option parsing allocate ~10⁶ objects that live
     # to the end, and the collector would walk them again and again (and once more at exit) for no
-    # garbage: about a fifth of a warm `search`. It resumes when the command's own work starts.
+    # garbage. It resumes when the command's own work starts.
     gc.disable()
     _state["gc_paused"] = True
     try:
