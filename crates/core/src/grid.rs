@@ -23,6 +23,9 @@ use std::any::Any;
 use rayon::prelude::*;
 
 use crate::error::CoreError;
+use crate::filters::fusion::{Fusion, FusionParams};
+use crate::filters::guo::{Guo, GuoParams};
+use crate::filters::lig::{Lig, LigParams};
 use crate::filters::madgwick::{self, MagRef};
 use crate::filters::mahony::{self, MahonyParams, MahonyState};
 use crate::filters::{
@@ -84,6 +87,24 @@ pub fn grid_scalar<F: Filter>(trials: &[TrialData<'_>], settings: &[F::Params]) 
             Ok(acc.rmse())
         })
         .collect()
+}
+
+/// The settings of one [`grid_scalar`] run of a filter the binding exposes, so that the generic grid is
+/// instantiated in this crate: instantiated in the binding, without cross-crate LTO, the filter's
+/// internals would be calls it cannot inline (Fusion measured up to ~10 % slower that way).
+pub enum ScalarSettings<'a> {
+    Fusion(&'a [FusionParams]),
+    Guo(&'a [GuoParams]),
+    Lig(&'a [LigParams]),
+}
+
+/// [`grid_scalar`] of the filter `settings` names.
+pub fn scalar_grid(trials: &[TrialData<'_>], settings: ScalarSettings<'_>) -> Result<Vec<[f64; 3]>, CoreError> {
+    match settings {
+        ScalarSettings::Fusion(s) => grid_scalar::<Fusion>(trials, s),
+        ScalarSettings::Guo(s) => grid_scalar::<Guo>(trials, s),
+        ScalarSettings::Lig(s) => grid_scalar::<Lig>(trials, s),
+    }
 }
 
 /// A trial converted once for all settings: samples cast to `T` and normalised as x-io does,

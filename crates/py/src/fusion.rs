@@ -78,7 +78,11 @@ pub fn fusion_grid<'py>(
         .map(|s| params(s, magnetometer))
         .collect();
     let out = py
-        .detach(|| grid::with_threads(threads, || grid::grid_scalar::<Fusion>(&views, &params)))
+        .detach(|| {
+            grid::with_threads(threads, || {
+                grid::scalar_grid(&views, grid::ScalarSettings::Fusion(&params))
+            })
+        })
         .and_then(|r| r)
         .map_err(value_error)?;
     Ok(to_array3(py, out, params.len(), views.len()))

@@ -97,7 +97,11 @@ pub fn guo_grid<'py>(
     let views = trial_views(&trials)?;
     let params: Vec<GuoParams> = rows::<3>(&settings, "settings")?.iter().map(guo_params).collect();
     let out = py
-        .detach(|| grid::with_threads(threads, || grid::grid_scalar::<Guo>(&views, &params)))
+        .detach(|| {
+            grid::with_threads(threads, || {
+                grid::scalar_grid(&views, grid::ScalarSettings::Guo(&params))
+            })
+        })
         .and_then(|r| r)
         .map_err(value_error)?;
     Ok(to_array3(py, out, params.len(), views.len()))
@@ -116,7 +120,11 @@ pub fn lig_grid<'py>(
     let views = trial_views(&trials)?;
     let params: Vec<LigParams> = rows::<7>(&settings, "settings")?.iter().map(lig_params).collect();
     let out = py
-        .detach(|| grid::with_threads(threads, || grid::grid_scalar::<Lig>(&views, &params)))
+        .detach(|| {
+            grid::with_threads(threads, || {
+                grid::scalar_grid(&views, grid::ScalarSettings::Lig(&params))
+            })
+        })
         .and_then(|r| r)
         .map_err(value_error)?;
     Ok(to_array3(py, out, params.len(), views.len()))
