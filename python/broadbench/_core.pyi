@@ -124,6 +124,7 @@ def mahony_grid(
 
 PLUGIN_ABI_VERSION: int
 PLUGIN_MAX_PARAMS: int
+PLUGIN_SCORE_LANES: int
 # (init address, step address, sizeof(bb_real), state bytes) of a loaded C plugin.
 _PluginDescriptor = tuple[int, int, int, int]
 

@@ -322,33 +322,33 @@ fn interleave<R: Copy>(imu: &Imu<'_>, cast: impl Fn(f64) -> R) -> Vec<[R; 9]> {
 }
 
 /// Settings one task steps side by side on one trial: a filter step is a serial chain of
-/// dependent operations, and independent chains let the CPU overlap them (as the built-in scalar
-/// kernel interleaves four settings; eight or sixteen were no faster). They are also the lanes of
-/// the metric.
-const BLOCK: usize = 4;
+/// dependent operations, and independent chains let the CPU overlap them. They are also the lanes
+/// of the metric: eight f64, one AVX-512 register, halve the metric's share of a step against four
+/// (x-io Mahony in C ~12 %, Madgwick ~6 % faster per core in interleaved runs, same bits).
+const BLOCK: usize = 8;
 
-/// The block's quaternions, one setting per lane. The portable array type, not the AVX types:
-/// the metric is now a small part of a plugin step, and one code path gives the same RMSE on every
-/// CPU.
-type Lanes = V<f64, BLOCK>;
+/// Settings [`score_trajectories`] scores together: four, as the numba driver's buffer of that many
+/// trajectories stays half the size of eight (with eight the numba grid ran ~7 % slower).
+pub const SCORED_LANES: usize = 4;
 
 type Cell = Result<[f64; 3], CellFailure>;
 
-/// The metric of up to [`BLOCK`] settings on one trial, one setting per lane, fed sample by sample:
+/// The metric of up to `L` settings on one trial, one setting per lane, fed sample by sample:
 /// the lane metric of [`crate::metrics::lane`] in f64, as the built-in kernels score (its
 /// polynomial `atan2` is within 5e-11 relative of the exact metric; the exact one's three libm
 /// `atan2` per setting and sample were a third of a C plugin's time), and the unit-norm check.
 /// Shared by the C plugins' fused grid ([`run_block`]) and trajectories run elsewhere
-/// ([`score_trajectories`], the numba plugins).
-struct LaneScore {
-    sum: [Lanes; 3],
+/// ([`score_trajectories`], the numba plugins). The lanes are the portable array type, not the AVX
+/// types: one code path gives the same RMSE on every CPU, compiled per encoding by [`encoded!`].
+struct LaneScore<const L: usize> {
+    sum: [V<f64, L>; 3],
     count: usize,
 }
 
-impl LaneScore {
+impl<const L: usize> LaneScore<L> {
     fn new() -> Self {
         LaneScore {
-            sum: [Lanes::splat(0.0); 3],
+            sum: [V::splat(0.0); 3],
             count: 0,
         }
     }
@@ -356,10 +356,10 @@ impl LaneScore {
     /// Scores one sample's quaternions against `r` if the sample counts; per lane, whether the
     /// quaternion is finite and of unit norm. Lanes without a setting hold any unit quaternion.
     #[inline(always)]
-    fn add(&mut self, q: &[Quat; BLOCK], r: Option<&Quat>) -> [bool; BLOCK] {
+    fn add(&mut self, q: &[Quat; L], r: Option<&Quat>) -> [bool; L] {
         // Component-major, read element by element as the step stored them (a 16-byte load of
         // two 8-byte stores cannot be forwarded and stalls).
-        let lanes: [Lanes; 4] = std::array::from_fn(|c| V(std::array::from_fn(|j| q[j][c])));
+        let lanes: [V<f64, L>; 4] = std::array::from_fn(|c| V(std::array::from_fn(|j| q[j][c])));
         let n2 = lanes[0] * lanes[0] + lanes[1] * lanes[1] + lanes[2] * lanes[2] + lanes[3] * lanes[3];
         if let Some(r) = r {
             let e = half_error_angles(&lanes, r);
@@ -407,7 +407,7 @@ fn run_block<R: Copy>(step: StepFn<R>, settings: &[PluginParams], t: &TrialData<
     let states: Vec<*mut c_void> = filters.iter_mut().map(|f| f.state_ptr()).collect();
     // Lanes past `n` keep `q0`, a unit quaternion; their sums are dropped.
     let mut q = [q0; BLOCK];
-    let mut score = LaneScore::new();
+    let mut score = LaneScore::<BLOCK>::new();
     for (k, s) in samples.iter().enumerate() {
         for j in 0..n {
             if out[j].is_none() {
@@ -434,32 +434,40 @@ fn run_block<R: Copy>(step: StepFn<R>, settings: &[PluginParams], t: &TrialData<
     (0..n).map(|j| out[j].unwrap_or_else(|| Ok(score.rmse(j)))).collect()
 }
 
-/// [`run_block`] in AVX2 encoding where the CPU has it, as [`score_trajectories`] scores: the same
-/// bits (the plugin's own code is compiled by the user's compiler, not here).
-fn run_block_dispatch<R: Copy>(
-    step: StepFn<R>,
-    settings: &[PluginParams],
-    t: &TrialData<'_>,
-    samples: &[[R; 9]],
-) -> Vec<Cell> {
-    #[cfg(target_arch = "x86_64")]
-    if crate::simd::Isa::detect() != crate::simd::Isa::Portable {
-        // SAFETY: the CPU has AVX2 and FMA (`Isa::detect`).
-        return unsafe { run_block_avx2(step, settings, t, samples) };
-    }
-    run_block(step, settings, t, samples)
+/// `fn $name(isa, args…)`: `$body(args…)` compiled for `isa` where this CPU has it (`Isa::Auto`: the
+/// widest it has) — AVX-512, the block's eight f64 lanes in one register, or AVX2, two — else the
+/// baseline build. The same IEEE operations in every encoding (Rust never fuses `a·b + c`), so the
+/// same bits (the plugin's own code is compiled by the user's compiler, not here).
+macro_rules! encoded {
+    (fn $name:ident $(<$g:ident: $bound:path>)? ($($arg:ident: $ty:ty),*) -> $ret:ty = $body:ident) => {
+        fn $name $(<$g: $bound>)? (isa: crate::simd::Isa, $($arg: $ty),*) -> $ret {
+            #[cfg(target_arch = "x86_64")]
+            {
+                use crate::simd::Isa;
+                #[target_feature(enable = "avx512f,avx2,fma")]
+                fn avx512 $(<$g: $bound>)? ($($arg: $ty),*) -> $ret {
+                    $body($($arg),*)
+                }
+                #[target_feature(enable = "avx2,fma")]
+                fn avx2 $(<$g: $bound>)? ($($arg: $ty),*) -> $ret {
+                    $body($($arg),*)
+                }
+                match isa.resolve() {
+                    // SAFETY: `resolve` accepts only instruction sets this CPU has.
+                    Ok(Isa::Avx512) => return unsafe { avx512($($arg),*) },
+                    Ok(Isa::Avx2) => return unsafe { avx2($($arg),*) },
+                    _ => {}
+                }
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            let _ = isa;
+            $body($($arg),*)
+        }
+    };
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn run_block_avx2<R: Copy>(
-    step: StepFn<R>,
-    settings: &[PluginParams],
-    t: &TrialData<'_>,
-    samples: &[[R; 9]],
-) -> Vec<Cell> {
-    run_block(step, settings, t, samples)
-}
+encoded!(fn run_block_in<R: Copy>(step: StepFn<R>, settings: &[PluginParams], t: &TrialData<'_>, samples: &[[R; 9]]) -> Vec<Cell> = run_block);
+encoded!(fn score_in(quats: &[Quat], n_settings: usize, q_ref: &[Quat], valid: &[bool]) -> Vec<Cell> = score);
 
 /// Scores trajectories run elsewhere, `quats` sample-major: the `n_settings` quaternions of sample
 /// 0, then those of sample 1, … (a C-contiguous `(N, L, 4)` array), against the reference `q_ref`
@@ -474,37 +482,24 @@ pub fn score_trajectories(
 ) -> Result<Vec<Cell>, CoreError> {
     check_len("movement", q_ref.len(), valid.len())?;
     check_len("trajectory quaternions", q_ref.len() * n_settings, quats.len())?;
-    #[cfg(target_arch = "x86_64")]
-    if crate::simd::Isa::detect() != crate::simd::Isa::Portable {
-        // SAFETY: the CPU has AVX2 and FMA (`Isa::detect`).
-        return Ok(unsafe { score_avx2(quats, n_settings, q_ref, valid) });
-    }
-    Ok(score(quats, n_settings, q_ref, valid))
-}
-
-/// [`score`] in AVX2 encoding: a `V<f64, 4>` in one register instead of two. The same IEEE
-/// operations (Rust never fuses `a·b + c`), so the same bits as the baseline build.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn score_avx2(quats: &[Quat], n_settings: usize, q_ref: &[Quat], valid: &[bool]) -> Vec<Cell> {
-    score(quats, n_settings, q_ref, valid)
+    Ok(score_in(crate::simd::Isa::Auto, quats, n_settings, q_ref, valid))
 }
 
 #[inline(always)]
 fn score(quats: &[Quat], n_settings: usize, q_ref: &[Quat], valid: &[bool]) -> Vec<Cell> {
     let mut out = Vec::with_capacity(n_settings);
-    for first in (0..n_settings).step_by(BLOCK) {
-        let m = BLOCK.min(n_settings - first);
-        let mut score = LaneScore::new();
-        let mut bad: [Option<(usize, Quat)>; BLOCK] = [None; BLOCK];
+    for first in (0..n_settings).step_by(SCORED_LANES) {
+        let m = SCORED_LANES.min(n_settings - first);
+        let mut score = LaneScore::<SCORED_LANES>::new();
+        let mut bad: [Option<(usize, Quat)>; SCORED_LANES] = [None; SCORED_LANES];
         // Lanes past `m` hold the identity: unit, and their sums are dropped.
-        let mut q = [[1.0, 0.0, 0.0, 0.0]; BLOCK];
+        let mut q = [[1.0, 0.0, 0.0, 0.0]; SCORED_LANES];
         for (k, r) in q_ref.iter().enumerate() {
             let row = &quats[k * n_settings + first..][..m];
             let counts = valid[k] && reference_valid(r);
             // A full block is read where it lies: copied first, it would be loaded back before the
             // copy's stores retire.
-            let unit = match <&[Quat; BLOCK]>::try_from(row) {
+            let unit = match <&[Quat; SCORED_LANES]>::try_from(row) {
                 Ok(full) => score.add(full, counts.then_some(r)),
                 Err(_) => {
                     q[..m].copy_from_slice(row);
@@ -542,7 +537,10 @@ fn run_tasks<R: Copy + Send + Sync>(
         .into_par_iter()
         .map(|(t, b)| {
             let chunk = &settings[b * BLOCK..((b + 1) * BLOCK).min(settings.len())];
-            ((t, b), run_block_dispatch(step, chunk, &trials[t], &prepared[t]))
+            (
+                (t, b),
+                run_block_in(crate::simd::Isa::Auto, step, chunk, &trials[t], &prepared[t]),
+            )
         })
         .collect();
     let mut out = vec![Ok([f64::NAN; 3]); settings.len() * n_t];
@@ -578,6 +576,7 @@ pub(crate) mod tests {
     use crate::filters::{enu_to_nwu, NWU_TO_ENU};
     use crate::grid::grid_scalar;
     use crate::quat::mul;
+    use crate::simd::Isa;
 
     #[repr(C)]
     struct State {
@@ -747,20 +746,21 @@ pub(crate) mod tests {
             );
         }
         assert!(score_trajectories(&quats[1..], betas.len(), &owned.q_ref, &owned.movement).is_err());
-        #[cfg(target_arch = "x86_64")]
-        if crate::simd::Isa::detect() != crate::simd::Isa::Portable {
-            // The dispatch above took the AVX2 builds: the baseline ones give the same bits.
-            let baseline = score(&quats, betas.len(), &owned.q_ref, &owned.movement);
-            assert_eq!(baseline, got);
-            let samples = interleave(&imu, |v| v as f32);
-            let Step::F32(step) = settings[0].plugin.step else {
-                unreachable!()
-            };
-            let block = run_block(step, &settings[..4], &trials[0], &samples);
-            assert_eq!(block, unsafe {
-                run_block_avx2(step, &settings[..4], &trials[0], &samples)
-            });
-            assert_eq!(block, grid[..4]);
+        // The dispatch above took the widest encoding this CPU has: every other one gives the same bits.
+        let samples = interleave(&imu, |v| v as f32);
+        let Step::F32(step) = settings[0].plugin.step else {
+            unreachable!()
+        };
+        for isa in [Isa::Avx512, Isa::Avx2, Isa::Portable] {
+            if isa.resolve().is_err() {
+                continue; // not on this CPU
+            }
+            assert_eq!(score_in(isa, &quats, betas.len(), &owned.q_ref, &owned.movement), got);
+            assert_eq!(
+                run_block_in(isa, step, &settings, &trials[0], &samples),
+                grid,
+                "{isa:?}"
+            );
         }
     }
 

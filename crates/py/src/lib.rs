@@ -428,5 +428,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(plugin::plugin_score, m)?)?;
     m.add("PLUGIN_ABI_VERSION", broadbench_core::plugin::ABI_VERSION)?;
     m.add("PLUGIN_MAX_PARAMS", broadbench_core::plugin::MAX_PARAMS)?;
+    m.add("PLUGIN_SCORE_LANES", broadbench_core::plugin::SCORED_LANES)?;
     Ok(())
 }

@@ -60,9 +60,9 @@ SETTINGS_PER_BLOCK = 2
 """Settings one driver call steps side by side on one trial (independent dependency chains). Four
 stepped slower than two (Madgwick and Mahony, measured with the metric in the core) and compiled longer;
 one compiled a little faster and stepped markedly slower, which a 30-setting search loses again."""
-SCORE_LANES = 4
-"""Settings scored by one call of the core's lane metric: its lane width, since scoring two settings
-costs as much as four. Filled by consecutive driver calls of SETTINGS_PER_BLOCK into one buffer."""
+SCORE_LANES = _core.PLUGIN_SCORE_LANES
+"""Settings scored by one call of the core's lane metric: its lane width for trajectories (four), since
+scoring fewer costs as much. Filled by consecutive driver calls of SETTINGS_PER_BLOCK into one buffer."""
 
 _ATTR = "__broadbench_algorithm__"
 _SCRATCH: tempfile.TemporaryDirectory | None = None
