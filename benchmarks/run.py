@@ -514,7 +514,7 @@ def c_plugin_rows(data_dir: str, quick: bool) -> list[dict]:
         rows.append(
             _c_row(
                 f"{name} as a C plugin ({source.name}, float32)",
-                "1 core, blocks of 4 settings, lane metric",
+                "1 core, blocks of 8 settings, lane metric",
                 rate / 1e6,
                 "M steps/s",
                 f"{rate / one:.0%} of the built-in scalar kernel's one-setting rate ({one / 1e6:.1f} M); "
