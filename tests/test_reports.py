@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import csv
 import io
+import itertools
 import json
 import os
 import re
@@ -262,6 +263,25 @@ def test_trial_error_figure_shades_the_motion_phases_and_reports_the_kernel_rmse
         assert f"RMSE {rmse[metric]:.2f}°" in text  # 0.005° is far above the kernels' 1e-9° agreement
         np.testing.assert_allclose(ax.get_lines()[0].get_ydata(), np.rad2deg(angles[:, METRICS.index(metric)]))
     assert fig.axes[-1].get_xlabel() == "time [s]"
+
+
+def test_trial_error_figure_margins_hold_its_labels(small02):
+    # The figure has fixed margins (no layout engine): every panel with its labels must stay inside the
+    # figure and clear of the next panel, also with three-digit error ticks.
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from broadbench.algorithms import get
+
+    angles = np.clip(10 * error_angles(get("triad").estimate(small02), small02.opt_quat), 0.0, np.pi)  # up to 180°
+    fig = F.figure_trial_errors(small02, angles, "triad", {"gain": 0.5}, "#E69F00")
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    fig.draw(renderer)
+    boxes = [ax.get_tightbbox(renderer) for ax in fig.axes]
+    width, height = fig.bbox.width, fig.bbox.height
+    for box in boxes:
+        assert box.x0 >= 0 and box.y0 >= 0 and box.x1 <= width and box.y1 <= height, (box, width, height)
+    for upper, lower in itertools.pairwise(boxes):
+        assert lower.y1 <= upper.y0 + 1, (upper, lower)  # a pixel of slack for antialiased edges
 
 
 # --- palette ----------------------------------------------------------------------------------------------
