@@ -687,8 +687,7 @@ def figure_trial_errors(
     with figure_style():
         # Fixed margins instead of the constrained layout: a report draws ~100 of these alike, and the
         # layout's extra passes over every tick label were a fifth of each drawing.
-        fig = Figure(figsize=(DOUBLE_COLUMN_IN, 4.2))
-        fig.set_layout_engine("none")
+        fig = Figure(figsize=(DOUBLE_COLUMN_IN, 4.2), layout="none")  # type: ignore[arg-type]  # documented; the stub lacks it
         fig.subplots_adjust(left=0.075, right=0.995, bottom=0.1, top=0.93, hspace=0.12)
         axes = fig.subplots(3, 1, sharex=True)
         for k, (ax, metric) in enumerate(zip(axes, METRICS, strict=True)):
