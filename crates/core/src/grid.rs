@@ -315,17 +315,7 @@ fn run_lanes<X: Lane, K: LaneFilter<X>>(k: &K, p: &Prepared<X::S>, first: usize)
         .collect()
 }
 
-macro_rules! isa_entry {
-    ($name:ident, $feat:literal) => {
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = $feat)]
-        fn $name<X: Lane, K: LaneFilter<X>>(k: &K, p: &Prepared<X::S>, first: usize) -> Vec<[f64; 3]> {
-            run_lanes::<X, K>(k, p, first)
-        }
-    };
-}
-isa_entry!(run_avx512, "avx512f,avx2,fma");
-isa_entry!(run_avx2, "avx2,fma");
+crate::simd::encoded!(fn run_lanes_in<X: Lane, K: LaneFilter<X>>(k: &K, p: &Prepared<X::S>, first: usize) -> Vec<[f64; 3]> = run_lanes);
 
 /// `isa` is the instruction set the loop is compiled for (the lane type `X` is chosen by the caller).
 fn run_grid<X: Lane, K: LaneFilter<X>>(k: &K, trials: &PreparedTrials, n_settings: usize, isa: Isa) -> Vec<[f64; 3]> {
@@ -345,14 +335,7 @@ fn run_grid<X: Lane, K: LaneFilter<X>>(k: &K, trials: &PreparedTrials, n_setting
             let r = if p.samples.is_empty() {
                 vec![[f64::NAN; 3]; lanes]
             } else {
-                match isa {
-                    // SAFETY: `Isa::resolve` only yields these when the CPU has the features.
-                    #[cfg(target_arch = "x86_64")]
-                    Isa::Avx512 => unsafe { run_avx512::<X, K>(k, p, c * lanes) },
-                    #[cfg(target_arch = "x86_64")]
-                    Isa::Avx2 => unsafe { run_avx2::<X, K>(k, p, c * lanes) },
-                    _ => run_lanes::<X, K>(k, p, c * lanes),
-                }
+                run_lanes_in::<X, K>(isa, k, p, c * lanes)
             };
             ((t, c), r)
         })

@@ -339,7 +339,7 @@ type Cell = Result<[f64; 3], CellFailure>;
 /// `atan2` per setting and sample were a third of a C plugin's time), and the unit-norm check.
 /// Shared by the C plugins' fused grid ([`run_block`]) and trajectories run elsewhere
 /// ([`score_trajectories`], the numba plugins). The lanes are the portable array type, not the AVX
-/// types: one code path gives the same RMSE on every CPU, compiled per encoding by [`encoded!`].
+/// types: one code path gives the same RMSE on every CPU, compiled per encoding by `simd::encoded!`.
 struct LaneScore<const L: usize> {
     sum: [V<f64, L>; 3],
     count: usize,
@@ -434,40 +434,8 @@ fn run_block<R: Copy>(step: StepFn<R>, settings: &[PluginParams], t: &TrialData<
     (0..n).map(|j| out[j].unwrap_or_else(|| Ok(score.rmse(j)))).collect()
 }
 
-/// `fn $name(isa, args…)`: `$body(args…)` compiled for `isa` where this CPU has it (`Isa::Auto`: the
-/// widest it has) — AVX-512, the block's eight f64 lanes in one register, or AVX2, two — else the
-/// baseline build. The same IEEE operations in every encoding (Rust never fuses `a·b + c`), so the
-/// same bits (the plugin's own code is compiled by the user's compiler, not here).
-macro_rules! encoded {
-    (fn $name:ident $(<$g:ident: $bound:path>)? ($($arg:ident: $ty:ty),*) -> $ret:ty = $body:ident) => {
-        fn $name $(<$g: $bound>)? (isa: crate::simd::Isa, $($arg: $ty),*) -> $ret {
-            #[cfg(target_arch = "x86_64")]
-            {
-                use crate::simd::Isa;
-                #[target_feature(enable = "avx512f,avx2,fma")]
-                fn avx512 $(<$g: $bound>)? ($($arg: $ty),*) -> $ret {
-                    $body($($arg),*)
-                }
-                #[target_feature(enable = "avx2,fma")]
-                fn avx2 $(<$g: $bound>)? ($($arg: $ty),*) -> $ret {
-                    $body($($arg),*)
-                }
-                match isa.resolve() {
-                    // SAFETY: `resolve` accepts only instruction sets this CPU has.
-                    Ok(Isa::Avx512) => return unsafe { avx512($($arg),*) },
-                    Ok(Isa::Avx2) => return unsafe { avx2($($arg),*) },
-                    _ => {}
-                }
-            }
-            #[cfg(not(target_arch = "x86_64"))]
-            let _ = isa;
-            $body($($arg),*)
-        }
-    };
-}
-
-encoded!(fn run_block_in<R: Copy>(step: StepFn<R>, settings: &[PluginParams], t: &TrialData<'_>, samples: &[[R; 9]]) -> Vec<Cell> = run_block);
-encoded!(fn score_in(quats: &[Quat], n_settings: usize, q_ref: &[Quat], valid: &[bool]) -> Vec<Cell> = score);
+crate::simd::encoded!(fn run_block_in<R: Copy>(step: StepFn<R>, settings: &[PluginParams], t: &TrialData<'_>, samples: &[[R; 9]]) -> Vec<Cell> = run_block);
+crate::simd::encoded!(fn score_in(quats: &[Quat], n_settings: usize, q_ref: &[Quat], valid: &[bool]) -> Vec<Cell> = score);
 
 /// Scores trajectories run elsewhere, `quats` sample-major: the `n_settings` quaternions of sample
 /// 0, then those of sample 1, … (a C-contiguous `(N, L, 4)` array), against the reference `q_ref`

@@ -124,3 +124,37 @@ macro_rules! lane_dispatch {
     }};
 }
 pub(crate) use lane_dispatch;
+
+/// `fn $name(isa, args…)`: `$body(args…)` compiled for `isa` where this CPU has it (`Isa::Auto`: the
+/// widest it has) — AVX-512 or AVX2 — else the baseline build. The body is the same portable or
+/// lane-typed code in each; `#[inline(always)]` on it puts it inside each `#[target_feature]`
+/// function. The same IEEE operations in every encoding (Rust never fuses `a·b + c`), so the same
+/// bits.
+macro_rules! encoded {
+    (fn $name:ident $(<$($g:ident: $bound:path),+>)? ($($arg:ident: $ty:ty),*) -> $ret:ty = $body:ident) => {
+        fn $name $(<$($g: $bound),+>)? (isa: $crate::simd::Isa, $($arg: $ty),*) -> $ret {
+            #[cfg(target_arch = "x86_64")]
+            {
+                use $crate::simd::Isa;
+                #[target_feature(enable = "avx512f,avx2,fma")]
+                fn avx512 $(<$($g: $bound),+>)? ($($arg: $ty),*) -> $ret {
+                    $body $(::<$($g),+>)? ($($arg),*)
+                }
+                #[target_feature(enable = "avx2,fma")]
+                fn avx2 $(<$($g: $bound),+>)? ($($arg: $ty),*) -> $ret {
+                    $body $(::<$($g),+>)? ($($arg),*)
+                }
+                match isa.resolve() {
+                    // SAFETY: `resolve` accepts only instruction sets this CPU has.
+                    Ok(Isa::Avx512) => return unsafe { avx512 $(::<$($g),+>)? ($($arg),*) },
+                    Ok(Isa::Avx2) => return unsafe { avx2 $(::<$($g),+>)? ($($arg),*) },
+                    _ => {}
+                }
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            let _ = isa;
+            $body $(::<$($g),+>)? ($($arg),*)
+        }
+    };
+}
+pub(crate) use encoded;

@@ -13,7 +13,7 @@
 //!   `#[target_feature]` function of [`crate::grid`] (selected after run-time detection), where
 //!   the intrinsics inline.
 //!
-//! [`Isa`] and `lane_dispatch!` (`dispatch.rs`) pick the instruction set and lane type. The lane form of the error metric is [`crate::metrics::lane`].
+//! [`Isa`] and `lane_dispatch!` (`dispatch.rs`) pick the instruction set and lane type; `encoded!` compiles a function for each instruction set. The lane form of the error metric is [`crate::metrics::lane`].
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
@@ -25,7 +25,7 @@ mod reg;
 #[cfg(target_arch = "x86_64")]
 mod x86;
 
-pub(crate) use dispatch::lane_dispatch;
+pub(crate) use dispatch::{encoded, lane_dispatch};
 pub use dispatch::{Isa, Precision};
 pub use pair::Pair;
 pub use reg::{Opaque, Reg};
