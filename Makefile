@@ -61,12 +61,15 @@ test-latest:
 	.venv-latest/bin/pip install -q --upgrade -e '.[dev,numba]' || .venv-latest/bin/pip install -q --upgrade -e '.[dev]'
 	VIRTUAL_ENV=$(abspath .venv-latest) .venv-latest/bin/maturin develop --release --skip-install -q
 	.venv-latest/bin/pip list --format=freeze > .venv-latest/versions.txt
-	.venv-latest/bin/python -m pytest -q
+	.venv-latest/bin/python -m pytest -q -n $(JOBS) --dist loadfile
 
-# An abi3 wheel (CPython ≥ 3.10) and an sdist in dist/.
-wheel: $(VENV)/.deps-dev
+# An abi3 wheel (CPython ≥ 3.10) and an sdist in dist/. The wheel reuses the release build of `make setup`
+# (`build --sdist` would compile everything once more, from the unpacked sdist); the smoke test checks instead
+# that the sdist holds every tracked source file.
+wheel: $(VENV)/.built $(VENV)/.deps-dev
 	rm -rf dist
-	PATH="$(abspath $(BIN)):$$PATH" VIRTUAL_ENV=$(abspath $(VENV)) $(BIN)/maturin build --release --sdist -q -o dist
+	PATH="$(abspath $(BIN)):$$PATH" VIRTUAL_ENV=$(abspath $(VENV)) $(BIN)/maturin build --release -q -o dist
+	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/maturin sdist -o dist > /dev/null
 
 # The wheel installed into a fresh venv outside the source tree and used as a user would.
 test-wheel: wheel
@@ -105,11 +108,14 @@ docs: setup-dev
 browser:
 	@test -x /usr/bin/chromium || { apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium; }
 
+# The binding has no tests of its own (clippy checks it; the Python suite exercises it), and the core has no
+# doc tests: only the core's test harness is compiled.
 test-rust:
-	cargo test --workspace --quiet
+	cargo test -p broadbench-core --lib --quiet
 
+# One pytest worker per core, each taking whole files (their module fixtures are built once).
 test-python: setup-dev
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(JOBS) --dist loadfile
 
 bench: setup-dev
 	$(BIN)/python benchmarks/run.py

@@ -37,6 +37,10 @@ def pytest_configure(config):
     import tempfile
 
     os.environ.setdefault("BROADBENCH_CACHE", tempfile.mkdtemp(prefix="broadbench-cache-"))
+    # The CLI prints at the terminal's width; tests read its output as a pipe does (100 columns), also in the
+    # pytest-xdist workers of `make test`, which are given COLUMNS=80.
+    for name in ("COLUMNS", "LINES"):
+        os.environ.pop(name, None)
     config.addinivalue_line("markers", "dataset: needs the full BROAD dataset ($BROADBENCH_DATA); skipped without it")
     value = os.environ.get("BROADBENCH_DATA")
     if value:

@@ -5,6 +5,19 @@
 set -euo pipefail
 dist=$(cd "$1" && pwd)
 lock="$(cd "$(dirname "$2")" && pwd)/$(basename "$2")"
+src=$(cd "$(dirname "$0")/.." && pwd)
+
+# The sdist must hold every tracked file the build reads (and nothing else but PKG-INFO), so that a
+# user's `pip install broadbench.tar.gz` compiles what CI tested.
+sdist=$(ls "$dist"/broadbench-*.tar.gz)
+expected=$(git -C "$src" ls-files Cargo.toml Cargo.lock pyproject.toml README.md crates python | sort)
+packed=$(tar tzf "$sdist" | sed 's,^[^/]*/,,' | grep -v -e '^PKG-INFO$' -e '/$' -e '^$' | sort)
+if [ "$expected" != "$packed" ]; then
+    echo "the sdist $sdist differs from the tracked sources (< tracked only, > sdist only):" >&2
+    diff <(echo "$expected") <(echo "$packed") >&2 || true
+    exit 1
+fi
+echo "sdist holds the $(echo "$packed" | wc -l) tracked source files"
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 python3 -m venv "$work/venv"
