@@ -47,9 +47,9 @@ def _json(capsys, argv: list[str]):
     return json.loads(_text(capsys, [*argv, "--json"]))
 
 
-def _assert_fits(text: str, argv: list[str]) -> None:
-    too_long = [line for line in text.splitlines() if len(line) > WIDTH]
-    assert not too_long, f"{argv}: {len(too_long)} lines over {WIDTH} columns, e.g. {too_long[0]!r}"
+def _assert_fits(text: str, argv: list[str], width: int = WIDTH) -> None:
+    too_long = [line for line in text.splitlines() if len(line) > width]
+    assert not too_long, f"{argv}: {len(too_long)} lines over {width} columns, e.g. {too_long[0]!r}"
     assert "…" not in text, f"{argv}: rich cut a cell to make it fit"
     # A table wider than the console is cropped at its right edge: the line keeps its length, its border goes.
     cropped = [line for line in text.splitlines() if line.strip()[:1] in LEFT and line.strip()[-1:] not in RIGHT]
@@ -149,5 +149,29 @@ def test_a_table_too_wide_for_any_fit_is_printed_in_parts_with_its_row_labels(ca
     assert all(text.count(f"sw{k:02d}") == 1 for k in range(16))  # every column once, in order ...
     assert text.index("sw03") < text.index("sw15")
     assert text.count("algo-2") == n_parts and text.count("the caption") == 1  # ... labels in every part
-    output.print_table("thresholds", columns, rows, caption="the caption")
-    assert "(part" not in capsys.readouterr().out  # without repeat the table is printed whole
+    output.print_table("thresholds", columns, rows, caption="the caption", repeat=0)
+    assert "(part" not in capsys.readouterr().out  # with repeat 0 the table is printed whole
+
+
+NARROW = 72
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["compare", "madgwick@xio", "lig", "--trials", TRIALS, "--store", S, "--data", D],
+        ["results", "show", "lig", "--per-trial", "--store", S, *B],
+        ["results", "list", "--store", S],
+        ["leaderboard", *BOARD, "--trials", TRIALS, "--store", S, "--data", D, *B],
+    ],
+    ids=lambda argv: " ".join(argv[:2]),
+)
+def test_a_narrower_terminal_gets_the_tables_in_parts_never_cropped(capsys, store, data_dir, monkeypatch, argv):
+    # The tables are made for 100 columns; in fewer, each still shows every cell, at worst in parts.
+    monkeypatch.setattr(output, "_DEFAULT_WIDTH", NARROW)
+    output.console.width = NARROW
+    argv = [a.format(store=store, data=data_dir) for a in argv]
+    text = _text(capsys, argv)
+    _assert_fits(text, argv, NARROW)
+    if argv[0] == "compare":
+        assert "B's setting: best of all" in " ".join(text.split())  # the caption is whole, only wrapped

@@ -80,12 +80,13 @@ def print_table(
     *,
     caption: str | None = None,
     footer_rows: Iterable[Sequence] = (),
-    repeat: int = 0,
+    repeat: int = 1,
 ) -> None:
     """Prints a table; unless ``--wide``, :class:`Wide` columns are left out, and so are :class:`Spare` ones
     the terminal has no room for (a row cut at the right edge would lose its last cells silently); the caption
-    names what was left out. A table that still does not fit is printed in parts, one below the other, each
-    repeating the first ``repeat`` columns (its row labels); with ``repeat`` 0 it is printed as it is."""
+    names what was left out. A table that still does not fit folds its overlong one-word cells, and then is
+    printed in parts, one below the other, each repeating the first ``repeat`` columns (its row labels; with
+    ``repeat`` 0 it is printed whole)."""
     rows, footer_rows = list(rows), list(footer_rows)
     keep = [i for i, c in enumerate(columns) if is_wide() or not isinstance(c, Wide)]
     spare = [i for i in keep if isinstance(columns[i], Spare)]
@@ -101,21 +102,24 @@ def print_table(
     while not is_wide() and spare and not _fits(table, texts):
         keep.remove(spare.pop())
         table = table_of(keep)
-    if not is_wide() and not repeat and not _fits(table, texts):
-        # A cell too long for any terminal (a plugin's file path) folds onto more lines rather than being cut.
+    # A cell too long for any terminal (a plugin's file path) folds onto more lines rather than being cut.
+    fold = not is_wide() and not _fits(table, texts)
+    if fold:
         table = table_of(keep, fold=True)
-    if is_wide() or not repeat or _fits(table, texts):
+    if is_wide() or not repeat or len(keep) <= repeat or _fits(table, texts):
         console.print(table)
         return
+    # Still too wide for this terminal (narrower than the 100 columns the tables are made for): the terminal
+    # would crop every line at its right edge, so the columns go into parts that each fit.
     parts: list[list[int]] = []
     for i in keep[repeat:]:
-        if parts and _fits(table_of(keep[:repeat] + parts[-1] + [i]), texts):
+        if parts and _fits(table_of(keep[:repeat] + parts[-1] + [i], fold=fold), texts):
             parts[-1].append(i)
         else:
             parts.append([i])
     for k, part in enumerate(parts, 1):
         last = k == len(parts)
-        console.print(table_of(keep[:repeat] + part, f"{title} (part {k} of {len(parts)})", None if last else ""))
+        console.print(table_of(keep[:repeat] + part, f"{title} (part {k} of {len(parts)})", None if last else "", fold))
 
 
 def _fits(table: Table, texts: list[str]) -> bool:
