@@ -102,11 +102,13 @@ def print_table(
     while not is_wide() and spare and not _fits(table, texts):
         keep.remove(spare.pop())
         table = table_of(keep)
-    # A cell too long for any terminal (a plugin's file path) folds onto more lines rather than being cut.
-    fold = not is_wide() and not _fits(table, texts)
+    fits = is_wide() or _fits(table, texts)
+    fold = not fits
     if fold:
+        # A cell too long for any terminal (a plugin's file path) folds onto more lines rather than being cut.
         table = table_of(keep, fold=True)
-    if is_wide() or not repeat or len(keep) <= repeat or _fits(table, texts):
+        fits = _fits(table, texts)
+    if fits or not repeat or len(keep) <= repeat:
         console.print(table)
         return
     # Still too wide for this terminal (narrower than the 100 columns the tables are made for): the terminal
