@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 import math
 import os
 import re
@@ -21,6 +20,7 @@ from broadbench.execution.pool import ThreadPool, WorkerPool
 from broadbench.execution.worker import Chunk, ChunkResult, TrialRef, prime, run_chunk
 from broadbench.results import MISSING, OK, GridResult, expand_grid
 from broadbench.store import AlgorithmInfo, ResultsStore
+from broadbench.store.results import canonical_params
 
 KERNEL_CELLS_PER_CHUNK = 8192
 """A fused-kernel chunk: large enough that the per-call costs (converting the trials, one store
@@ -66,6 +66,9 @@ def _chunks(
     out = []
     for cols, rows in by_trials.items():
         if fused:
+            # Chunks contiguous in store key order: each one's rows append to the results B-tree
+            # instead of splitting pages all over it (~15 % less store work).
+            rows.sort(key=lambda i: canonical_params(settings[i]))
             step = KERNEL_LANES * max(1, math.ceil(KERNEL_CELLS_PER_CHUNK / len(cols) / KERNEL_LANES))
             blocks = [(rows[k : k + step], list(cols)) for k in range(0, len(rows), step)]
         else:
@@ -94,14 +97,15 @@ def _fill(grid: GridResult, rows: list[int], cols: list[int], result: ChunkResul
     cells = np.ix_(rows, cols)
     status = np.asarray(result.status, dtype=object).reshape(shape)
     rmse = np.asarray(result.rmse_deg, dtype=float).reshape(*shape, 3)
-    grid.rmse_deg[cells] = np.where((status == OK)[..., None], rmse, np.nan)
+    ok = status == OK
+    grid.rmse_deg[cells] = np.where(ok[..., None], rmse, np.nan)
     grid.status[cells] = status
     grid.runtime_s[cells] = np.asarray(result.runtime_s, dtype=float).reshape(shape)
-    for cell, st, reason in zip(itertools.product(rows, cols), result.status, result.reason, strict=True):
-        if st == OK:
-            grid.reasons.pop(cell, None)
-        else:
-            grid.reasons[cell] = reason
+    if grid.reasons:  # a cell stored as failed and computed again may succeed now
+        for i, j in zip(*np.nonzero(ok), strict=True):
+            grid.reasons.pop((rows[i], cols[j]), None)
+    for i, j in zip(*np.nonzero(~ok), strict=True):
+        grid.reasons[rows[i], cols[j]] = result.reason[i * len(cols) + j]
 
 
 def _store(store: ResultsStore, result: ChunkResult, version: str) -> None:

@@ -23,6 +23,8 @@ from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor
 from concurrent.futures import wait as futures_wait
 from multiprocessing.connection import wait
 
+import numpy as np
+
 from broadbench.evaluation import _reason
 from broadbench.execution.worker import Chunk, ChunkResult, run_chunk
 from broadbench.results import FAILED
@@ -33,8 +35,7 @@ PARENT_POLL_S = 0.5
 
 def failed_result(chunk: Chunk, reason: str) -> ChunkResult:
     n = chunk.n_cells
-    nan = float("nan")
-    return ChunkResult(chunk, [(nan, nan, nan)] * n, [FAILED] * n, [reason] * n, [nan] * n)
+    return ChunkResult(chunk, np.full((n, 3), np.nan), [FAILED] * n, [reason] * n, np.full(n, np.nan))
 
 
 def _exit_reason(exitcode: int | None) -> str:

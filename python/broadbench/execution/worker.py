@@ -11,6 +11,8 @@ from __future__ import annotations
 import importlib
 from dataclasses import dataclass
 
+import numpy as np
+
 from broadbench import perturb
 from broadbench.data.trial import Trial, load_trial
 from broadbench.evaluation import FAILED, evaluate_grid
@@ -59,13 +61,14 @@ class Chunk:
 
 @dataclass(frozen=True)
 class ChunkResult:
-    """Row-major over (setting, trial): rmse_deg triples, statuses, reasons, runtimes."""
+    """Row-major over (setting, trial): ``(n, 3)`` RMSE in degrees, statuses, reasons, runtimes (arrays,
+    not lists: a kernel chunk has ~10⁴ cells and lands in arrays, in the store and the run's grid)."""
 
     chunk: Chunk
-    rmse_deg: list[tuple[float, float, float]]
+    rmse_deg: np.ndarray
     status: list[str]
     reason: list[str]
-    runtime_s: list[float]
+    runtime_s: np.ndarray
 
 
 def prime(trials: list[Trial]) -> None:
@@ -113,10 +116,4 @@ def run_chunk(chunk: Chunk, trials: list[Trial] | None = None) -> ChunkResult:
     reason = [""] * (S * T)
     for (i, j), text in reasons.items():
         reason[i * T + j] = text
-    return ChunkResult(
-        chunk,
-        [tuple(r) for r in grid.rmse_deg.reshape(S * T, 3).tolist()],
-        [str(v) for v in status.ravel().tolist()],
-        reason,
-        grid.runtime_s.ravel().tolist(),
-    )
+    return ChunkResult(chunk, grid.rmse_deg.reshape(S * T, 3), status.ravel().tolist(), reason, grid.runtime_s.ravel())

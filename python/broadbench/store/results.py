@@ -318,20 +318,23 @@ class ResultsStore:
         # Rows in primary-key order: SQLite then appends to the same B-tree pages (~25 % less work).
         by_key = sorted(range(n_s), key=keys.__getitem__)
         by_trial = sorted(range(n_t), key=lambda j: tuple(trials[j]))
-        cells = [i * n_t + j for i in by_key for j in by_trial]
+        si, tj = np.repeat(by_key, n_t), np.tile(by_trial, n_s)
+        cells = (si * n_t + tj).tolist()
+        si, tj = si.tolist(), tj.tolist()
         now = time.time()
-        params = [keys[c // n_t] for c in cells]
-        names, hashes = [trials[c % n_t][0] for c in cells], [trials[c % n_t][1] for c in cells]
+        params = [keys[i] for i in si]
+        names, hashes = [trials[j][0] for j in tj], [trials[j][1] for j in tj]
         statuses, reasons = [status[c] for c in cells], [reason[c] for c in cells]
         numbers = values[cells]
+        # The key and trial columns repeat per setting and per trial: their text sums are taken once each.
+        trial_sums = [_text_sums([t[k] for t in trials])[tj] for k in (0, 1)]
         sums = _row_checksums(
             [
                 algorithm,
                 variant,
                 version,
-                params,
-                names,
-                hashes,
+                _text_sums(keys)[si],
+                *trial_sums,
                 *numbers[:, :3].T,
                 statuses,
                 reasons,
