@@ -28,6 +28,8 @@ import numpy as np
 from broadbench import _core, trials_note
 from broadbench.algorithms import get
 from broadbench.algorithms.complementary import BETA_GRID, KI_GRID, KP_GRID, grid_trials, madgwick_grid, mahony_grid
+from broadbench.algorithms.fusion import fusion_grid
+from broadbench.algorithms.kalman import guo_grid, lig_grid
 from broadbench.algorithms.numba_plugin import SETTINGS_PER_BLOCK
 from broadbench.cli.output import print_table, set_wide
 from broadbench.data import Dataset
@@ -114,6 +116,27 @@ def kernel_rates(trials, quick: bool) -> list[dict]:
                 "value": prep / n_samples * 1e9,
                 "unit": "ns/sample",
                 "ratio": "",
+            }
+        )
+    return rows
+
+
+def scalar_kernel_rates(trials) -> list[dict]:
+    """(a) the fused grids of the filters without lane kernels (LIG, GUO, Fusion): one setting per task
+    on every core, the error metric included; CPU time per filter step, best of three."""
+    n_samples = sum(t.n_samples for t in trials)
+    rows = []
+    for name, kernel in (("lig", lig_grid), ("guo", guo_grid), ("fusion", fusion_grid)):
+        settings = [{p.name: p.default for p in get(name).params}] * 8
+        wall, cpu = min(timed(functools.partial(kernel, trials, "9D", settings)) for _ in range(3))
+        rows.append(
+            {
+                "item": "(a) filter step, no lanes",
+                "what": f"{name} 9D",
+                "mode": "fused grid, 8 settings, all cores",
+                "value": cpu / (len(settings) * n_samples) * 1e9,
+                "unit": "ns CPU/step",
+                "ratio": f"{len(settings) * n_samples / wall / 1e6:.1f} M steps/s wall",
             }
         )
     return rows
@@ -621,6 +644,7 @@ def main() -> None:
     trials = ds.trials()
     root = str(ds.root)
     rows = section("(a) kernel rates", kernel_rates, trials, args.quick)
+    rows += section("(a) kernels without lanes", scalar_kernel_rates, trials)
     grid_rows, walls = section("(b) paper grids", grid_walls, root, args.quick)
     rows += grid_rows + section("(b) end-to-end searches", search_overhead, root, args.quick)
     rows += section("(c) baseline", baseline, root, walls, args.quick) + section("(d) peers", peers, root)

@@ -158,12 +158,10 @@ impl Guo {
     pub fn correct(&mut self, acc: &[f64; 3], mag: &[f64; 3]) {
         if let Some((qy, j)) = measurement(acc, mag, &self.state.q) {
             let (sa, sm) = (self.params.sigma_acc.powi(2), self.params.sigma_mag.powi(2));
-            let mut sigma_am = [[0.0; 6]; 6];
-            for i in 0..3 {
-                sigma_am[i][i] = sa;
-                sigma_am[i + 3][i + 3] = sm;
-            }
-            let mut r = sandwich(&j, &sigma_am);
+            // R = J Σ Jᵀ, Σ = diag(σa² I, σm² I): J's columns scaled, then one product — term for term the
+            // dense sandwich's sums without its products with Σ's zeros.
+            let j_sigma: Mat<4, 6> = j.map(|row| std::array::from_fn(|k| row[k] * if k < 3 { sa } else { sm }));
+            let mut r = matmul(&j_sigma, &transpose(&j));
             let radial = (r[0][0] + r[1][1] + r[2][2] + r[3][3]) / 3.0;
             for i in 0..4 {
                 for k in 0..4 {

@@ -22,7 +22,7 @@
 //! noise for the vectors, the AR process's stationary variance for the disturbances. Until then
 //! (and for a degenerate g, h pair) the orientation is the previous one, initially `q0`.
 
-use super::kf::{add, matmul, matvec, sandwich, spd_solve, symmetrize, triad, Mat};
+use super::kf::{add, matmul, matvec, spd_solve, symmetrize, triad, Mat};
 use super::{check_rate, Filter};
 use crate::error::CoreError;
 use crate::quat::{normalized, Quat};
@@ -114,11 +114,6 @@ impl VectorKf {
 
     /// Propagation with the sensor rotation `phi = exp(−[ω×]Δt)`.
     pub fn predict(&mut self, phi: &Mat<3, 3>, c: f64, dt_sigma_gyr: f64, sigma_ar: f64) {
-        let mut f = [[0.0; 6]; 6];
-        for i in 0..3 {
-            f[i][..3].copy_from_slice(&phi[i]);
-            f[i + 3][i + 3] = c;
-        }
         let v = [self.x[0], self.x[1], self.x[2]];
         let vv = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
         let (s, ar) = (dt_sigma_gyr * dt_sigma_gyr, sigma_ar * sigma_ar);
@@ -130,8 +125,16 @@ impl VectorKf {
             }
             q[i + 3][i + 3] = ar;
         }
-        self.x = matvec(&f, &self.x);
-        self.p = symmetrize(&add(&sandwich(&f, &self.p), &q));
+        let turned = matvec(phi, &v);
+        self.x = [
+            turned[0],
+            turned[1],
+            turned[2],
+            c * self.x[3],
+            c * self.x[4],
+            c * self.x[5],
+        ];
+        self.p = symmetrize(&add(&propagate(phi, c, &self.p), &q));
     }
 
     /// Update with `y = v + d + noise`, `H = [I I]`.
@@ -165,6 +168,35 @@ impl VectorKf {
     pub fn vector(&self) -> [f64; 3] {
         [self.x[0], self.x[1], self.x[2]]
     }
+}
+
+/// `F P Fᵀ` for the transition `F = blkdiag(Φ, c·I)`, skipping the products with F's zero blocks: term
+/// for term the sums of the dense `kf::sandwich(F, P)` (each skipped term adds a zero), a fifth of its
+/// multiplications. The dense form is the test's reference.
+fn propagate(phi: &Mat<3, 3>, c: f64, p: &Mat<6, 6>) -> Mat<6, 6> {
+    // F P: rows Φ·P[0..3] on top, c·P[3..6] below.
+    let mut fp = [[0.0; 6]; 6];
+    for i in 0..3 {
+        for k in 0..3 {
+            for j in 0..6 {
+                fp[i][j] += phi[i][k] * p[k][j];
+            }
+        }
+        fp[i + 3] = p[i + 3].map(|v| c * v);
+    }
+    // (F P) Fᵀ: columns (F P)·Φᵀ on the left, (F P)·c on the right.
+    let mut out = [[0.0; 6]; 6];
+    for (row, fp) in out.iter_mut().zip(&fp) {
+        for j in 0..3 {
+            for k in 0..3 {
+                row[j] += fp[k] * phi[j][k];
+            }
+        }
+        for j in 3..6 {
+            row[j] = fp[j] * c;
+        }
+    }
+    out
 }
 
 /// Readable and settable state: the two filters (absent before the first sample) and the output.
@@ -272,6 +304,29 @@ mod tests {
         let expected = rotate(&conj(&from_rotvec(&w.map(|x| x * dt))), &v);
         let got = matvec(&phi, &v);
         assert!(got.iter().zip(&expected).all(|(a, b)| (a - b).abs() < 1e-14));
+    }
+
+    #[test]
+    fn the_block_propagation_is_the_dense_sandwich_bit_for_bit() {
+        // A covariance of a running filter: symmetric, every entry non-zero, after a real turn.
+        let phi = sensor_rotation(&[0.7, -1.3, 2.1], 0.01);
+        let mut p = [[0.0; 6]; 6];
+        for (i, row) in p.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = 0.3 / (1.0 + i as f64 + j as f64) + if i == j { 1.7 } else { 0.0 };
+            }
+        }
+        let c = 0.8;
+        let mut f = [[0.0; 6]; 6];
+        for i in 0..3 {
+            f[i][..3].copy_from_slice(&phi[i]);
+            f[i + 3][i + 3] = c;
+        }
+        let dense = crate::filters::kf::sandwich(&f, &p);
+        let fast = propagate(&phi, c, &p);
+        for (a, b) in fast.iter().flatten().zip(dense.iter().flatten()) {
+            assert_eq!(a.to_bits(), b.to_bits(), "{a} vs {b}");
+        }
     }
 
     /// Gyroscope, accelerometer and magnetometer samples with the true orientations.
