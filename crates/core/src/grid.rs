@@ -92,10 +92,25 @@ pub fn grid_scalar<F: Filter>(trials: &[TrialData<'_>], settings: &[F::Params]) 
 /// The settings of one [`grid_scalar`] run of a filter the binding exposes, so that the generic grid is
 /// instantiated in this crate: instantiated in the binding, without cross-crate LTO, the filter's
 /// internals would be calls it cannot inline (Fusion measured up to ~10 % slower that way).
+#[derive(Clone, Copy)]
 pub enum ScalarSettings<'a> {
     Fusion(&'a [FusionParams]),
     Guo(&'a [GuoParams]),
     Lig(&'a [LigParams]),
+}
+
+impl ScalarSettings<'_> {
+    pub fn len(&self) -> usize {
+        match self {
+            ScalarSettings::Fusion(s) => s.len(),
+            ScalarSettings::Guo(s) => s.len(),
+            ScalarSettings::Lig(s) => s.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
 }
 
 /// [`grid_scalar`] of the filter `settings` names.

@@ -8,7 +8,7 @@ use numpy::{PyArray2, PyArray3, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::{imu, rows, to_array2, to_array3, trial_views, value_error, GridTrial};
+use crate::{imu, rows, scalar_grid_array, to_array2, value_error, GridTrial};
 
 /// `9D` runs `FusionAhrsUpdate`, `6D` `FusionAhrsUpdateNoMagnetometer`.
 fn magnetometer(variant: &str) -> PyResult<bool> {
@@ -72,18 +72,9 @@ pub fn fusion_grid<'py>(
     threads: Option<usize>,
 ) -> PyResult<Bound<'py, PyArray3<f64>>> {
     let magnetometer = magnetometer(variant)?;
-    let views = trial_views(&trials)?;
     let params: Vec<FusionParams> = rows::<4>(&settings, "settings")?
         .iter()
         .map(|s| params(s, magnetometer))
         .collect();
-    let out = py
-        .detach(|| {
-            grid::with_threads(threads, || {
-                grid::scalar_grid(&views, grid::ScalarSettings::Fusion(&params))
-            })
-        })
-        .and_then(|r| r)
-        .map_err(value_error)?;
-    Ok(to_array3(py, out, params.len(), views.len()))
+    scalar_grid_array(py, &trials, grid::ScalarSettings::Fusion(&params), threads)
 }

@@ -9,7 +9,7 @@ use broadbench_core::{filters, grid};
 use numpy::{PyArray2, PyArray3, PyReadonlyArray2};
 use pyo3::prelude::*;
 
-use crate::{imu, rows, to_array2, to_array3, trial_views, value_error, GridTrial};
+use crate::{imu, rows, scalar_grid_array, to_array2, value_error, GridTrial};
 
 fn guo_params(s: &[f64; 3]) -> GuoParams {
     GuoParams {
@@ -94,17 +94,8 @@ pub fn guo_grid<'py>(
     settings: PyReadonlyArray2<'py, f64>,
     threads: Option<usize>,
 ) -> PyResult<Bound<'py, PyArray3<f64>>> {
-    let views = trial_views(&trials)?;
     let params: Vec<GuoParams> = rows::<3>(&settings, "settings")?.iter().map(guo_params).collect();
-    let out = py
-        .detach(|| {
-            grid::with_threads(threads, || {
-                grid::scalar_grid(&views, grid::ScalarSettings::Guo(&params))
-            })
-        })
-        .and_then(|r| r)
-        .map_err(value_error)?;
-    Ok(to_array3(py, out, params.len(), views.len()))
+    scalar_grid_array(py, &trials, grid::ScalarSettings::Guo(&params), threads)
 }
 
 /// Fused LIG grid: `settings` (S, 7) rows (c_a, c_b, sigma_gyr, sigma_acc, sigma_mag, sigma_lin,
@@ -117,15 +108,6 @@ pub fn lig_grid<'py>(
     settings: PyReadonlyArray2<'py, f64>,
     threads: Option<usize>,
 ) -> PyResult<Bound<'py, PyArray3<f64>>> {
-    let views = trial_views(&trials)?;
     let params: Vec<LigParams> = rows::<7>(&settings, "settings")?.iter().map(lig_params).collect();
-    let out = py
-        .detach(|| {
-            grid::with_threads(threads, || {
-                grid::scalar_grid(&views, grid::ScalarSettings::Lig(&params))
-            })
-        })
-        .and_then(|r| r)
-        .map_err(value_error)?;
-    Ok(to_array3(py, out, params.len(), views.len()))
+    scalar_grid_array(py, &trials, grid::ScalarSettings::Lig(&params), threads)
 }

@@ -232,6 +232,22 @@ fn trial_views<'a>(trials: &'a [GridTrial<'_>]) -> PyResult<Vec<TrialData<'a>>> 
         .collect()
 }
 
+/// A fused grid of a filter without lane kernels (LIG, GUO, Fusion) off the GIL, on `threads` worker
+/// threads (default: all cores): (S, T, 3) RMSE in rad.
+fn scalar_grid_array<'py>(
+    py: Python<'py>,
+    trials: &[GridTrial<'py>],
+    settings: grid::ScalarSettings<'_>,
+    threads: Option<usize>,
+) -> PyResult<Bound<'py, PyArray3<f64>>> {
+    let views = trial_views(trials)?;
+    let out = py
+        .detach(|| grid::with_threads(threads, || grid::scalar_grid(&views, settings)))
+        .and_then(|r| r)
+        .map_err(value_error)?;
+    Ok(to_array3(py, out, settings.len(), views.len()))
+}
+
 fn to_array3<'py>(
     py: Python<'py>,
     rmse: Vec<[f64; 3]>,
