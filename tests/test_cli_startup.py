@@ -53,14 +53,24 @@ def test_the_root_help_lists_each_verb_with_its_own_summary():
 @pytest.mark.parametrize("argv", [["algorithms", "--json"], ["data", "list", "--json"]])
 def test_the_garbage_collector_pauses_for_start_up_only(argv, tmp_path):
     """The console entry pauses the cyclic collector while it starts, the command's own work (a group's
-    subcommand too) runs with it on again, and at exit every object is frozen out of the last collection."""
+    subcommand too) runs with it on again, and at exit every object is frozen out of the last collection.
+    The collector's state is read when parsing starts, when the command writes its output (its verb module,
+    imported later, takes the recording ``print_json``), and at exit."""
     code = (
         "import atexit, gc, sys\n"
-        "from broadbench.cli.main import main\n"
-        "atexit.register(lambda: print(gc.isenabled(), gc.get_freeze_count() > 0, file=sys.stderr))\n"
+        "import broadbench.cli.main as cli, broadbench.cli.output as output\n"
+        "seen = []\n"
+        "def recording(run):\n"
+        "    def wrapper(*args, **kwargs):\n"
+        "        seen.append(gc.isenabled())\n"
+        "        return run(*args, **kwargs)\n"
+        "    return wrapper\n"
+        "cli.run, output.print_json = recording(cli.run), recording(output.print_json)\n"
+        "atexit.register(lambda: print(*seen, gc.isenabled(), gc.get_freeze_count() > 0, file=sys.stderr))\n"
         f"sys.argv = ['broadbench', *{argv!r}]\n"
-        "main()\n"
+        "cli.main()\n"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
-    assert done.stderr.split()[-2:] == ["True", "True"]
+    # start-up paused, the command's output with the collector on, on at exit, and frozen
+    assert done.stderr.split()[-4:] == ["False", "True", "True", "True"]

@@ -61,8 +61,9 @@ SETTINGS_PER_BLOCK = 2
 stepped slower than two (Madgwick and Mahony, measured with the metric in the core) and compiled longer;
 one compiled a little faster and stepped markedly slower, which a 30-setting search loses again."""
 SCORE_LANES = _core.PLUGIN_SCORE_LANES
-"""Settings scored by one call of the core's lane metric: its lane width for trajectories (four), since
-scoring fewer costs as much. Filled by consecutive driver calls of SETTINGS_PER_BLOCK into one buffer."""
+"""Settings scored by one call of the core's lane metric: its lane width for trajectories
+(``broadbench_core::plugin::SCORED_LANES``), since scoring fewer costs as much. Filled by consecutive driver
+calls of SETTINGS_PER_BLOCK into one buffer."""
 
 _ATTR = "__broadbench_algorithm__"
 _SCRATCH: tempfile.TemporaryDirectory | None = None
