@@ -159,14 +159,15 @@ def _save(fig: Figure, out: Path, stem: str, formats: tuple[str, ...]) -> tuple[
 
 def trial_error_pages(
     ranked: list[AlgorithmResult], data, palette: Palette, n: int = TRIAL_PAGES
-) -> tuple[list[TrialErrors], list[tuple[str, Callable[[], FigureBlock]]], str]:
+) -> tuple[list[TrialErrors], list[tuple[list[str], Callable[[], list[FigureBlock]]]], str]:
     """Per-trial error plots (total, heading, inclination over time, motion shaded) of the ``n`` best of
-    ``ranked`` at their TAGP setting: their pages (empty), a job drawing each plot for its page's label, and
-    a note for the page. The store keeps no time series, so this runs each algorithm once per trial (here,
-    not in the drawing jobs), and needs the trial files: without them it returns only the note."""
+    ``ranked`` at their TAGP setting: their pages (empty), one job per trial drawing the plot of each
+    page's algorithm on it (with the pages' labels, in order), and a note for the page. The store keeps no
+    time series, so each job loads its trial and runs the algorithms on it: no trial or error series is
+    held here, and the runs share the drawing's processes. Needs the trial files: without them it returns
+    only the note."""
     from broadbench.algorithms import get
     from broadbench.data import Dataset
-    from broadbench.metrics import error_angles
 
     try:
         ds = Dataset.open(data)
@@ -185,24 +186,32 @@ def trial_error_pages(
     pages = {
         r.label: TrialErrors(r.algorithm, r.variant, r.label, format_setting(r.tagp_params), []) for r, _ in chosen
     }
-    jobs: list[tuple[str, Callable[[], FigureBlock]]] = []
+    jobs: list[tuple[list[str], Callable[[], list[FigureBlock]]]] = []
     for name in sorted(set().union(*(names for _, names in chosen)) & present):
-        trial = ds.load(name)  # once for all algorithms
-        for r, names in chosen:
-            if name not in names:
-                continue
-            variant, values = algos[r.label].resolve(r.variant, r.tagp_params)
-            angles = error_angles(algos[r.label].estimate(trial, variant, **values), trial.opt_quat)
-            jobs.append((r.label, partial(_trial_figure, trial, angles, r, values, palette[r.label], pages[r.label])))
+        entries = [(algos[r.label], r, palette[r.label], pages[r.label]) for r, names in chosen if name in names]
+        jobs.append(([r.label for _, r, _, _ in entries], partial(_trial_figures, ds, name, entries)))
     if not jobs:
         return [], [], "Per-trial error plots: none of the reported trials is present in the dataset folder."
-    shown = [p for p in pages.values() if any(label == p.label for label, _ in jobs)]
+    shown = [p for p in pages.values() if any(p.label in labels for labels, _ in jobs)]
     return (
         shown,
         jobs,
         f"The {len(shown)} best algorithms by TAGP ({', '.join(p.label for p in shown)}), each at its TAGP "
         "setting on every reported trial present here; their leaderboard rows link to their plots.",
     )
+
+
+def _trial_figures(ds, name: str, entries: list) -> list[FigureBlock]:
+    """The error plot of each ``(algorithm, result, colour, page)`` on trial ``name``, loaded once for all."""
+    from broadbench.metrics import error_angles
+
+    trial = ds.load(name)
+    blocks = []
+    for algo, r, color, page in entries:
+        variant, values = algo.resolve(r.variant, r.tagp_params)
+        angles = error_angles(algo.estimate(trial, variant, **values), trial.opt_quat)
+        blocks.append(_trial_figure(trial, angles, r, values, color, page))
+    return blocks
 
 
 def _trial_figure(trial, angles, r: AlgorithmResult, values: dict, color: str, page: TrialErrors) -> FigureBlock:
@@ -404,8 +413,9 @@ def build_report_from_results(
         report.figures[key] = paths
         blocks.append(FigureBlock(key, title, f"{caption} {note[0].upper()}{note[1:]}.", svg, width))
     pages = {page.label: page for page in trial_errors}
-    for (label, _), block in zip(trial_jobs, drawn[len(pending) :], strict=True):
-        pages[label].figures.append(block)
+    for (labels, _), trial_blocks in zip(trial_jobs, drawn[len(pending) :], strict=True):
+        for label, block in zip(labels, trial_blocks, strict=True):
+            pages[label].figures.append(block)
     report.trial_errors = {e.label: [f.key.removeprefix(f"{e.anchor}-") for f in e.figures] for e in trial_errors}
     if not trial_errors:
         report.skipped.append(trial_errors_note)
