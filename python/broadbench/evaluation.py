@@ -19,7 +19,7 @@ from broadbench.errors import DataError
 from broadbench.frames import EarthFrame, earth_frame_to_enu
 from broadbench.metrics import trial_rmse
 from broadbench.readers import load_estimates
-from broadbench.results import FAILED, MISSING, OK, EvalResult, GridResult, Status, expand_grid
+from broadbench.results import FAILED, MISSING, OK, EvalResult, GridResult, Status, cells_of, expand_grid
 
 __all__ = [
     "FAILED",
@@ -125,7 +125,7 @@ def _kernel_block(algo, variant: str, trials: list[Trial], settings: list[dict])
     rmse = np.rad2deg(rmse)
     bad = ~np.isfinite(rmse).all(axis=2) & (status == OK)
     status[bad] = FAILED
-    reasons.update({(int(s), int(t)): "grid kernel returned NaN/Inf" for s, t in zip(*np.nonzero(bad), strict=True)})
+    reasons.update(dict.fromkeys(cells_of(bad), "grid kernel returned NaN/Inf"))
     return rmse, status, reasons
 
 

@@ -8,6 +8,7 @@ exchange results without importing the code that computes them.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -77,8 +78,8 @@ class GridResult:
         if self.status is None:
             ok = np.isfinite(self.rmse_deg).all(axis=2)
             self.status = np.where(ok, OK, FAILED).astype(object)
-            for s, t in zip(*np.nonzero(~ok), strict=True):
-                self.reasons.setdefault((int(s), int(t)), "RMSE is NaN/Inf")
+            for cell in cells_of(~ok):
+                self.reasons.setdefault(cell, "RMSE is NaN/Inf")
         self.status = np.asarray(self.status, dtype=object)
         if self.runtime_s is None:
             self.runtime_s = np.full(self.status.shape, np.nan)
@@ -103,8 +104,13 @@ class GridResult:
                 "status": str(self.status[s, t]),
                 "reason": self.reasons.get((s, t), ""),
             }
-            for s, t in zip(*(a.tolist() for a in np.nonzero(~self.ok)), strict=True)
+            for s, t in cells_of(~self.ok)
         ]
+
+
+def cells_of(mask: np.ndarray) -> Iterator[tuple[int, int]]:
+    """The ``(s, t)`` of every true cell of a 2-D mask as Python ints, the keys of :attr:`GridResult.reasons`."""
+    return zip(*(a.tolist() for a in np.nonzero(mask)), strict=True)
 
 
 def expand_grid(grid: dict[str, list[float]] | list[dict[str, float]]) -> list[dict[str, float]]:

@@ -18,7 +18,7 @@ from broadbench.data.dataset import Group
 from broadbench.errors import SelectionError
 from broadbench.execution.pool import ThreadPool, WorkerPool
 from broadbench.execution.worker import Chunk, ChunkResult, TrialRef, prime, run_chunk
-from broadbench.results import MISSING, OK, GridResult, expand_grid
+from broadbench.results import MISSING, OK, GridResult, cells_of, expand_grid
 from broadbench.store import AlgorithmInfo, ResultsStore
 from broadbench.store.results import canonical_params
 
@@ -101,10 +101,10 @@ def _fill(grid: GridResult, rows: list[int], cols: list[int], result: ChunkResul
     grid.rmse_deg[cells] = np.where(ok[..., None], rmse, np.nan)
     grid.status[cells] = status
     grid.runtime_s[cells] = np.asarray(result.runtime_s, dtype=float).reshape(shape)
-    if grid.reasons:  # a cell stored as failed and computed again may succeed now
-        for i, j in zip(*np.nonzero(ok), strict=True):
+    if grid.reasons:  # a missing cell's "not evaluated yet", or a failed one computed again that succeeds now
+        for i, j in cells_of(ok):
             grid.reasons.pop((rows[i], cols[j]), None)
-    for i, j in zip(*np.nonzero(~ok), strict=True):
+    for i, j in cells_of(~ok):
         grid.reasons[rows[i], cols[j]] = result.reason[i * len(cols) + j]
 
 

@@ -211,6 +211,11 @@ def bootstrap_weights(n_trials: int, n: int = N_BOOTSTRAP, seed: int = 0) -> np.
     return weights
 
 
+_RESAMPLE_BLOCK = 128
+"""Resamples per block of :func:`resampled_tagp`: a big grid's (resamples × settings) means are ~30 MB at
+once, fresh memory whose page faults cost more than the products; a block's few MB are reused."""
+
+
 def resampled_tagp(
     values: np.ndarray, ok: np.ndarray, weights: np.ndarray, report: np.ndarray | None = None
 ) -> np.ndarray:
@@ -219,17 +224,24 @@ def resampled_tagp(
     only of failed trials."""
     n_failed = (~ok).sum(axis=1)
     candidates = n_failed == n_failed.min()
-    w_ok = weights @ ok[candidates].astype(float).T  # (n, S')
-    with np.errstate(invalid="ignore", divide="ignore"):
-        means = (weights @ np.where(ok, values, 0.0)[candidates].T) / w_ok
-        finite = np.isfinite(means)
-        best = np.argmin(np.where(finite, means, np.inf), axis=1)
-        if report is None:
-            chosen = means[np.arange(len(best)), best]
-        else:
-            at = np.where(ok, report, 0.0)[candidates][best]  # (n, T) per resample at its setting
-            chosen = (weights * at).sum(axis=1) / w_ok[np.arange(len(best)), best]
-    return np.where(finite.any(axis=1), chosen, np.nan)
+    ok_t = ok[candidates].astype(float).T  # (T, S')
+    values_t = np.where(ok, values, 0.0)[candidates].T
+    at_all = None if report is None else np.where(ok, report, 0.0)[candidates]  # (S', T)
+    out = np.empty(len(weights))
+    for lo in range(0, len(weights), _RESAMPLE_BLOCK):
+        w = weights[lo : lo + _RESAMPLE_BLOCK]
+        w_ok = w @ ok_t  # (n, S')
+        with np.errstate(invalid="ignore", divide="ignore"):
+            means = (w @ values_t) / w_ok
+            finite = np.isfinite(means)
+            best = np.argmin(np.where(finite, means, np.inf), axis=1)
+            rows = np.arange(len(best))
+            if at_all is None:
+                chosen = means[rows, best]
+            else:
+                chosen = (w * at_all[best]).sum(axis=1) / w_ok[rows, best]  # each resample at its setting
+        out[lo : lo + len(w)] = np.where(finite.any(axis=1), chosen, np.nan)
+    return out
 
 
 def bootstrap_tagp(

@@ -20,7 +20,7 @@ from broadbench import N_TRIALS_TOTAL
 from broadbench.atomic import atomic_write
 from broadbench.data.dataset import Group
 from broadbench.errors import DataError, SelectionError
-from broadbench.results import MISSING, OK, GridResult
+from broadbench.results import MISSING, OK, GridResult, cells_of
 from broadbench.store.meta import AlgorithmInfo, inferred
 
 DEFAULT_STORE = "broadbench-results.sqlite"
@@ -494,8 +494,7 @@ class ResultsStore:
             rmse[ii, jj], runtime[ii, jj] = values[:, :3], values[:, 3]
             status[ii, jj] = np.array(statuses, dtype=object)
             reasons.update(((i, j), row[8]) for i, j, row in hits if row[7] != OK)
-        for i, j in zip(*np.nonzero(status == MISSING), strict=True):
-            reasons[(int(i), int(j))] = "not evaluated yet"
+        reasons.update(dict.fromkeys(cells_of(status == MISSING), "not evaluated yet"))
         return GridResult(
             algorithm,
             variant,
