@@ -43,7 +43,8 @@ def pytest_configure(config):
         os.environ.pop(name, None)
     config.addinivalue_line("markers", "dataset: needs the full BROAD dataset ($BROADBENCH_DATA); skipped without it")
     value = os.environ.get("BROADBENCH_DATA")
-    if value:
+    # The small cut is never the full dataset: pytest-xdist's workers inherit it from the controller below.
+    if value and Path(value).resolve() != SMALL_DIR.resolve():
         if not Path(value).is_dir():
             raise pytest.UsageError(f"BROADBENCH_DATA={value} is not a folder; point it at a BROAD folder or unset it")
         _FULL["dir"] = Path(value)

@@ -236,6 +236,7 @@ def test_cli_json_and_one_line_errors(tmp_path, capsys, data_dir):
     assert run(["robustness", "madgwick", "--grid", "beta=0.1"]) == 2
 
 
+@pytest.mark.dataset  # the page's Python example loads trial 24, which the small cut does not hold
 def test_readme_robustness_examples_run(tmp_path, monkeypatch, capsys):
     from docs_support import DOCS, markdown_section
     from test_readme import section_commands
