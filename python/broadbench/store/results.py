@@ -319,12 +319,12 @@ class ResultsStore:
         by_key = sorted(range(n_s), key=keys.__getitem__)
         by_trial = sorted(range(n_t), key=lambda j: tuple(trials[j]))
         si, tj = np.repeat(by_key, n_t), np.tile(by_trial, n_s)
-        cells = (si * n_t + tj).tolist()
-        si, tj = si.tolist(), tj.tolist()
+        cells = si * n_t + tj
         now = time.time()
-        params = [keys[i] for i in si]
-        names, hashes = [trials[j][0] for j in tj], [trials[j][1] for j in tj]
-        statuses, reasons = [status[c] for c in cells], [reason[c] for c in cells]
+        # Whole columns gathered by NumPy (object arrays hold the same str objects): no Python loop per row.
+        params = np.array(keys, dtype=object)[si].tolist()
+        names, hashes = (np.array([t[k] for t in trials], dtype=object)[tj].tolist() for k in (0, 1))
+        statuses, reasons = (np.array(column, dtype=object)[cells].tolist() for column in (status, reason))
         numbers = values[cells]
         # The key and trial columns repeat per setting and per trial: their text sums are taken once each.
         trial_sums = [_text_sums([t[k] for t in trials])[tj] for k in (0, 1)]
@@ -355,11 +355,11 @@ class ResultsStore:
             itertools.repeat(now),
             sums.tolist(),
         )
-        if cells:
+        if cells.size:
             db = self._conn()
             with _transaction(db):
                 db.executemany(_INSERT_BLOCK, rows)
-        return len(cells)
+        return int(cells.size)
 
     def record_dataset(
         self, trials: Sequence, groups: Sequence[Group] = (), n_trials_total: int = N_TRIALS_TOTAL
