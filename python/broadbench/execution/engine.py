@@ -19,8 +19,7 @@ from broadbench.errors import SelectionError
 from broadbench.execution.pool import ThreadPool, WorkerPool
 from broadbench.execution.worker import Chunk, ChunkResult, TrialRef, prime, run_chunk
 from broadbench.results import MISSING, OK, GridResult, cells_of, expand_grid
-from broadbench.store import AlgorithmInfo, ResultsStore
-from broadbench.store.results import canonical_params
+from broadbench.store import AlgorithmInfo, ResultsStore, canonical_params
 
 KERNEL_CELLS_PER_CHUNK = 8192
 """A fused-kernel chunk: large enough that the per-call costs (converting the trials, one store

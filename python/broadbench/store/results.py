@@ -322,12 +322,13 @@ class ResultsStore:
         cells = si * n_t + tj
         now = time.time()
         # Whole columns gathered by NumPy (object arrays hold the same str objects): no Python loop per row.
+        trial_columns = [[t[k] for t in trials] for k in (0, 1)]  # names, file hashes
         params = np.array(keys, dtype=object)[si].tolist()
-        names, hashes = (np.array([t[k] for t in trials], dtype=object)[tj].tolist() for k in (0, 1))
+        names, hashes = (np.array(column, dtype=object)[tj].tolist() for column in trial_columns)
         statuses, reasons = (np.array(column, dtype=object)[cells].tolist() for column in (status, reason))
         numbers = values[cells]
         # The key and trial columns repeat per setting and per trial: their text sums are taken once each.
-        trial_sums = [_text_sums([t[k] for t in trials])[tj] for k in (0, 1)]
+        trial_sums = [_text_sums(column)[tj] for column in trial_columns]
         sums = _row_checksums(
             [
                 algorithm,
