@@ -194,8 +194,8 @@ def _run_search(cmd: list[str], store: Path | None = None) -> tuple[bool, float,
 
 def search_overhead(data_dir: str, quick: bool) -> list[dict]:
     """(b) the paper's grids end to end through ``broadbench search`` (CLI start-up, trial loading,
-    store writes, summary) against the fused kernel alone on the same trials, both in this run, best
-    of three each. The overhead column is end to end over kernel-only, in wall time and in process CPU
+    store writes, summary) against the fused kernel alone on the same trials, both in this run,
+    interleaved, best of three each. The overhead column is end to end over kernel-only, in wall time and in process CPU
     time (the CPU ratio holds on a loaded machine, the wall ratio does not). The warm row runs the
     search again on a store that holds every cell: start-up, trial loading, lookup and summary only."""
     exe = shutil.which("broadbench") or str(Path(sys.executable).parent / "broadbench")
@@ -207,8 +207,13 @@ def search_overhead(data_dir: str, quick: bool) -> list[dict]:
         kernel = madgwick_grid if name == "madgwick" else mahony_grid
         settings = expand_grid(GRIDS[name])
         kernel(trials, "xio", settings[:64])  # trials prepared once, as the search's chunks reuse them
-        wall_k, cpu_k = min(timed(functools.partial(kernel, trials, "xio", settings)) for _ in range(3))
-        runs = [_search_cli(exe, name, data_dir) for _ in range(3)]
+        # Interleaved, kernel then search three times: a host whose speed drifts during the section
+        # slows both sides alike instead of whichever ran last.
+        kernels, runs = [], []
+        for _ in range(3):
+            kernels.append(timed(functools.partial(kernel, trials, "xio", settings)))
+            runs.append(_search_cli(exe, name, data_dir))
+        wall_k, cpu_k = min(kernels)
         ok = all(r[0] for r in runs)
         wall_e, cpu_e = min(r[1] for r in runs), min(r[2] for r in runs)
         rows.append(
