@@ -5,8 +5,10 @@ Each check runs in a fresh interpreter (an import made by an earlier test would 
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import typer
@@ -38,6 +40,22 @@ def test_version_and_help_import_no_verb_and_no_numpy(argv):
 
 def test_a_verbs_help_imports_no_heavy_library():
     assert _imported_after(["search", "--help"]).isdisjoint(HEAVY)
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="counts threads in Linux's /proc/self/task")
+def test_the_command_line_starts_no_blas_threads_unless_asked():
+    # NumPy's and SciPy's OpenBLAS would each start a thread per core that spins and waits (~0.1 s of CPU
+    # per command); the commands' arithmetic runs in the Rust core. A caller's own setting is kept.
+    code = (
+        "import os\nimport broadbench.cli.main\nimport numpy, scipy.linalg\n"
+        "print(len(os.listdir('/proc/self/task')), os.environ['OPENBLAS_NUM_THREADS'])"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    one = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env).stdout
+    assert one.split() == ["1", "1"]
+    env["OPENBLAS_NUM_THREADS"] = "2"
+    kept = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env).stdout
+    assert kept.split()[1] == "2" and int(kept.split()[0]) > 1
 
 
 def test_the_root_help_lists_each_verb_with_its_own_summary():
