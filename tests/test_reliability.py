@@ -26,7 +26,9 @@ from broadbench.data import Dataset, load_trial
 from broadbench.errors import DataError
 from broadbench.prep.write import TrialRecord, write_dataset
 from broadbench.store import Cell, ResultsStore
+from broadbench.store.results import SCHEMA_VERSION
 from conftest import synthetic_fields, write_broad_hdf5
+from old_stores import as_schema_3
 
 BROADBENCH = str(Path(sys.executable).with_name("broadbench"))
 
@@ -172,9 +174,9 @@ def _ghost_store(path: Path, values: list[float]) -> None:
         db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
 
 
-def _flip(path: Path, old: bytes, new: bytes) -> None:
+def _flip(path: Path, old: bytes, new: bytes, times: int = 1) -> None:
     data = path.read_bytes()
-    assert data.count(old) == 1, "the value to damage must be stored exactly once"
+    assert data.count(old) == times, f"the value to damage must be stored {times} time(s)"
     path.write_bytes(data.replace(old, new))
 
 
@@ -190,7 +192,7 @@ def test_a_flipped_byte_inside_a_stored_value_is_found_before_any_number(tmp_pat
         packed = struct.pack(">d", values[0])
         _flip(path, packed, packed[:-1] + bytes([packed[-1] ^ 0x01]))
     elif where == "text":  # still UTF-8, still a valid key in its place: another setting's numbers
-        _flip(path, b'{"k":2.0}', b'{"k":9.0}')
+        _flip(path, b'{"k":2.0}', b'{"k":9.0}', times=2)  # the setting's row and its entry in the key index
     else:
         with sqlite3.connect(path) as db:
             (checksum,) = db.execute("SELECT checksum FROM results WHERE params = ?", (stored["params"],)).fetchone()
@@ -219,6 +221,7 @@ def test_a_flipped_byte_inside_a_stored_value_is_found_before_any_number(tmp_pat
 def test_a_schema_2_store_gains_checksums_that_then_guard_its_old_rows(tmp_path):
     path = tmp_path / "old.sqlite"
     _ghost_store(path, [1.2345678901234567, 2.5])
+    as_schema_3(path)
     with sqlite3.connect(path) as db:  # what a version-2 store looked like
         db.executescript(
             "ALTER TABLE results DROP COLUMN checksum; UPDATE meta SET value = '2' WHERE key = 'schema_version';"
@@ -228,7 +231,7 @@ def test_a_schema_2_store_gains_checksums_that_then_guard_its_old_rows(tmp_path)
     assert len(writable.rows()) == 2  # opened for writing: migrated
     writable.close()
     with sqlite3.connect(path) as db:
-        assert db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "3"
+        assert db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == SCHEMA_VERSION
         assert db.execute("SELECT COUNT(*) FROM results WHERE checksum IS NULL").fetchone()[0] == 0
         db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
     assert [r["total_rmse_deg"] for r in ResultsStore(path, read_only=True).rows()] == [1.2345678901234567, 2.5]

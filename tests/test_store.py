@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import search_analytic  # noqa: F401  (registers offset)
 import search_plugins  # noqa: F401  (registers lowpass_triad, slow_triad)
@@ -25,6 +27,8 @@ from broadbench.evaluation import MISSING, OK
 from broadbench.execution import run_grid
 from broadbench.search import search, summary_from_store
 from broadbench.store import Cell, ResultsStore, canonical_params
+from broadbench.store.results import SCHEMA_VERSION
+from old_stores import as_schema_3
 
 TESTS = Path(__file__).parent
 
@@ -62,6 +66,17 @@ def _rows(path: Path) -> int:
 def test_canonical_params_are_order_free_and_exact():
     assert canonical_params({"b": 2, "a": 0.12}) == canonical_params({"a": 0.12, "b": 2.0}) == '{"a":0.12,"b":2.0}'
     assert canonical_params({"a": 0.1 + 0.2}) != canonical_params({"a": 0.3})  # no silent rounding in keys
+    # Keys are remembered by value; -0.0 equals 0.0 but keeps its own key, whichever comes first.
+    assert [canonical_params({"a": z}) for z in (0.0, -0.0, 0.0, -0.0)] == ['{"a":0.0}', '{"a":-0.0}'] * 2
+    assert canonical_params({"a": np.float64(0.25), "b": 1}) == canonical_params({"b": True, "a": 0.25})
+
+
+@given(st.lists(st.dictionaries(st.sampled_from("abc"), st.floats(allow_nan=False) | st.integers(-9, 9)), max_size=8))
+def test_remembered_keys_are_the_json_of_each_setting(settings):
+    # The remembered key of a setting is always the one computed afresh (JSON of the sorted floats).
+    for s in settings:
+        fresh = json.dumps({k: float(s[k]) for k in sorted(s)}, sort_keys=True, separators=(",", ":"))
+        assert canonical_params(s) == fresh
 
 
 def test_second_run_computes_nothing_and_loads_identical_numbers(tmp_path, two, small):
@@ -75,6 +90,50 @@ def test_second_run_computes_nothing_and_loads_identical_numbers(tmp_path, two, 
     assert loaded.settings == [{"beta": b} for b in (0.1, 0.2, 0.3, 0.4)]
     np.testing.assert_array_equal(loaded.rmse_deg, again.grid.rmse_deg)
     assert loaded.trial_groups["32_disturbed_attached_magnet_1cm"] == ("all_trials", "disturbed", "attached_magnet")
+
+
+def test_a_schema_3_store_moves_to_id_keyed_cells_with_every_row_and_checksum(tmp_path, two, small):
+    path = tmp_path / "r.sqlite"
+    store = ResultsStore(path)
+    run_grid(two, "offset", {"beta": [0.1, 0.2, 0.3]}, store=store, groups=small.groups)
+    store.put([Cell("ghost", "v", "1", {"k": 1.0}, "elsewhere", "e" * 64, (1.0, 2.0, 3.0), OK)])  # no trial record
+    before = store.rows()
+    store.close()
+    as_schema_3(path)
+    image = path.read_bytes()
+    assert ResultsStore(path, read_only=True).rows() == before  # read only: read as it is, left unchanged
+    assert path.read_bytes() == image
+
+    migrated = ResultsStore(path)
+    assert migrated.rows() == before  # every column, created_at included; each row's checksum verified
+    again = run_grid(two, "offset", {"beta": [0.1, 0.2, 0.3, 0.4]}, store=migrated)
+    assert (again.computed, again.reused) == (2, 6)
+    assert migrated.load("offset").trial_groups["32_disturbed_attached_magnet_1cm"] == (
+        "all_trials",
+        "disturbed",
+        "attached_magnet",
+    )
+    migrated.close()
+    with sqlite3.connect(path) as db:
+        kinds = dict(db.execute("SELECT name, type FROM sqlite_master WHERE name IN ('results', 'cells', 'results_3')"))
+        assert kinds == {"results": "view", "cells": "table"}
+        assert db.execute("SELECT COUNT(*) FROM cells").fetchone()[0] == len(before) + 2
+        assert db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == SCHEMA_VERSION
+
+
+def test_a_store_of_a_newer_schema_is_refused_untouched(tmp_path, two):
+    path = tmp_path / "r.sqlite"
+    store = ResultsStore(path)
+    run_grid(two, "offset", {"beta": [0.1]}, store=store)
+    store.close()
+    with sqlite3.connect(path) as db:
+        db.execute("UPDATE meta SET value = '99' WHERE key = 'schema_version'")
+    with sqlite3.connect(path) as db:
+        db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    image = path.read_bytes()
+    with pytest.raises(DataError, match="schema version 99, this broadbench writes"):
+        ResultsStore(path).entries()
+    assert path.read_bytes() == image
 
 
 def test_changed_trial_file_or_version_never_reuses_rows(tmp_path, two):
@@ -101,7 +160,7 @@ def test_lookup_marks_absent_cells_missing(tmp_path, two):
     store.put([Cell("offset", "default", "1", {"beta": 0.5}, two[0].name, two[0].file_hash, (1.0, 2.0, 3.0), OK)])
     g = store.lookup("offset", "default", "1", [{"beta": 0.5}], two)
     assert list(g.status[0]) == [OK, MISSING] and g.rmse_deg[0, 0].tolist() == [1.0, 2.0, 3.0]
-    assert np.isnan(g.rmse_deg[0, 1]).all() and g.reasons[(0, 1)] == "not evaluated yet"
+    assert np.isnan(g.rmse_deg[0, 1]).all() and g.reason(0, 1) == "not evaluated yet"
 
 
 def test_a_run_returns_what_the_store_reads_back(tmp_path, dataset):

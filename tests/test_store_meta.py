@@ -28,6 +28,8 @@ from broadbench.errors import SelectionError
 from broadbench.execution import run_grid
 from broadbench.search import format_setting, search, summary_from_store, tagp_setting
 from broadbench.store import Cell, ResultsStore
+from broadbench.store.results import SCHEMA_VERSION
+from old_stores import as_schema_3
 
 TRIALS = "2,24"
 
@@ -104,6 +106,7 @@ def test_a_version_1_store_opens_and_gains_the_metadata_when_written(tmp_path, d
     ghost = Cell("ghost", "v1", "3", {"k": 1.0, "g": 2.0}, trials[0].name, trials[0].file_hash, (1.0, 0.5, 0.8), "ok")
     store.put([ghost])  # an algorithm nobody has installed
     store.close()
+    as_schema_3(path)
     with sqlite3.connect(path) as db:  # what a version-1 store looked like
         db.executescript(
             "DROP TABLE algorithms; DROP TABLE runs; UPDATE meta SET value = '1' WHERE key = 'schema_version';"
@@ -117,7 +120,7 @@ def test_a_version_1_store_opens_and_gains_the_metadata_when_written(tmp_path, d
     assert reopened.load("ghost").settings == [{"g": 2.0, "k": 1.0}]  # parameter names from the rows
     assert summary_from_store(reopened, "ghost", n_bootstrap=5).tagp["params"] == {"g": 2.0, "k": 1.0}
     with sqlite3.connect(path) as db:
-        assert db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == "3"
+        assert db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0] == SCHEMA_VERSION
 
     run_grid(trials, "offset", {"beta": [0.3]}, store=reopened)  # written again: now it describes itself
     info = reopened.algorithm_info("offset", get("offset").version)

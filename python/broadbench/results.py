@@ -49,6 +49,7 @@ Status = str
 """A grid cell's status: ``"ok"``, ``"failed"`` (the algorithm raised, returned NaN/Inf, a wrong shape
 or a non-unit quaternion) or ``"missing"`` (not evaluated, e.g. a partial store)."""
 OK, FAILED, MISSING = "ok", "failed", "missing"
+NOT_EVALUATED = "not evaluated yet"
 
 
 @dataclass
@@ -56,7 +57,8 @@ class GridResult:
     """RMSE of every parameter setting on every trial: ``rmse_deg[s, t, m]`` with m in METRICS order.
 
     ``status[s, t]`` says whether the cell holds a score; cells that are not ``"ok"`` hold NaN and
-    their reason is in ``reasons[(s, t)]``, so no aggregate can silently skip a failed trial.
+    :meth:`reason` says why, so no aggregate can silently skip a failed trial. ``reasons[(s, t)]`` holds
+    the failed cells' reasons; a ``"missing"`` cell's is implied (a grid is mostly missing before a run).
     ``trial_groups`` maps each trial to its trials.json groups (what group tables need).
     """
 
@@ -91,6 +93,12 @@ class GridResult:
         """(S, T) bool: the cells that hold a valid score."""
         return self.status == OK
 
+    def reason(self, s: int, t: int) -> str:
+        """Why cell ``(s, t)`` holds no score ("" for an ok cell)."""
+        if (s, t) in self.reasons:
+            return self.reasons[s, t]
+        return NOT_EVALUATED if self.status[s, t] == MISSING else ""
+
     @property
     def n_not_ok(self) -> int:
         return int((~self.ok).sum())
@@ -102,7 +110,7 @@ class GridResult:
                 "params": self.settings[s],
                 "trial": self.trial_names[t],
                 "status": str(self.status[s, t]),
-                "reason": self.reasons.get((s, t), ""),
+                "reason": self.reason(s, t),
             }
             for s, t in cells_of(~self.ok)
         ]

@@ -19,7 +19,7 @@ from broadbench.errors import SelectionError
 from broadbench.execution.pool import ThreadPool, WorkerPool
 from broadbench.execution.worker import Chunk, ChunkResult, TrialRef, prime, run_chunk
 from broadbench.results import MISSING, OK, GridResult, cells_of, expand_grid
-from broadbench.store import AlgorithmInfo, ResultsStore, canonical_params
+from broadbench.store import AlgorithmInfo, ResultsStore
 
 KERNEL_CELLS_PER_CHUNK = 8192
 """A fused-kernel chunk: large enough that the per-call costs (converting the trials, one store
@@ -65,9 +65,6 @@ def _chunks(
     out = []
     for cols, rows in by_trials.items():
         if fused:
-            # Chunks contiguous in store key order: each one's rows append to the results B-tree
-            # instead of splitting pages all over it (~15 % less store work).
-            rows.sort(key=lambda i: canonical_params(settings[i]))
             step = KERNEL_LANES * max(1, math.ceil(KERNEL_CELLS_PER_CHUNK / len(cols) / KERNEL_LANES))
             blocks = [(rows[k : k + step], list(cols)) for k in range(0, len(rows), step)]
         else:
@@ -100,7 +97,7 @@ def _fill(grid: GridResult, rows: list[int], cols: list[int], result: ChunkResul
     grid.rmse_deg[cells] = np.where(ok[..., None], rmse, np.nan)
     grid.status[cells] = status
     grid.runtime_s[cells] = np.asarray(result.runtime_s, dtype=float).reshape(shape)
-    if grid.reasons:  # a missing cell's "not evaluated yet", or a failed one computed again that succeeds now
+    if grid.reasons:  # a failed cell computed again that succeeds now
         for i, j in cells_of(ok):
             grid.reasons.pop((rows[i], cols[j]), None)
     for i, j in cells_of(~ok):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import functools
 import itertools
 import json
 import os
@@ -20,14 +21,16 @@ from broadbench import N_TRIALS_TOTAL
 from broadbench.atomic import atomic_write
 from broadbench.data.dataset import Group
 from broadbench.errors import DataError, SelectionError
-from broadbench.results import MISSING, OK, GridResult, cells_of
+from broadbench.results import MISSING, OK, GridResult
 from broadbench.store.meta import AlgorithmInfo, inferred
 
 DEFAULT_STORE = "broadbench-results.sqlite"
-SCHEMA_VERSION = "3"
-"""2 added the ``algorithms`` (metadata per version) and ``runs`` tables, 3 a checksum per result row.
-An older store opened for writing gains them and keeps every row (its rows get their checksums then)."""
-_MIGRATES_FROM = ("1", "2")
+SCHEMA_VERSION = "4"
+"""2 added the ``algorithms`` (metadata per version) and ``runs`` tables, 3 a checksum per result row, 4
+keys result rows by setting and trial ids (a third of the bytes: the write of a 123 000-cell grid costs
+half). An older store opened for writing gains them and keeps every row (rows older than 3 get their
+checksums then)."""
+_MIGRATES_FROM = ("1", "2", "3")
 BUSY_TIMEOUT_S = 120.0
 COLUMNS = (
     "algorithm",
@@ -46,18 +49,24 @@ COLUMNS = (
 )
 
 _SCHEMA = """
-CREATE TABLE IF NOT EXISTS results (
-    algorithm TEXT NOT NULL, variant TEXT NOT NULL, version TEXT NOT NULL, params TEXT NOT NULL,
-    trial TEXT NOT NULL, file_hash TEXT NOT NULL,
-    total_rmse_deg REAL, heading_rmse_deg REAL, inclination_rmse_deg REAL,
-    status TEXT NOT NULL, reason TEXT NOT NULL DEFAULT '', runtime_s REAL, created_at REAL NOT NULL,
-    checksum INTEGER,
-    PRIMARY KEY (algorithm, variant, version, params, trial, file_hash)
-) WITHOUT ROWID;
+CREATE TABLE IF NOT EXISTS settings (
+    id INTEGER PRIMARY KEY, algorithm TEXT NOT NULL, variant TEXT NOT NULL, version TEXT NOT NULL,
+    params TEXT NOT NULL, UNIQUE (algorithm, variant, version, params)
+);
 CREATE TABLE IF NOT EXISTS trials (
-    name TEXT NOT NULL, file_hash TEXT NOT NULL, groups TEXT NOT NULL, path TEXT NOT NULL,
-    PRIMARY KEY (name, file_hash)
+    id INTEGER PRIMARY KEY, name TEXT NOT NULL, file_hash TEXT NOT NULL, groups TEXT NOT NULL DEFAULT '[]',
+    path TEXT NOT NULL DEFAULT '', UNIQUE (name, file_hash)
+);
+CREATE TABLE IF NOT EXISTS cells (
+    setting INTEGER NOT NULL REFERENCES settings (id), trial INTEGER NOT NULL REFERENCES trials (id),
+    total_rmse_deg REAL, heading_rmse_deg REAL, inclination_rmse_deg REAL, runtime_s REAL,
+    status TEXT NOT NULL, reason TEXT NOT NULL DEFAULT '', created_at REAL NOT NULL, checksum INTEGER,
+    PRIMARY KEY (setting, trial)
 ) WITHOUT ROWID;
+CREATE VIEW IF NOT EXISTS results AS SELECT
+    s.algorithm, s.variant, s.version, s.params, t.name AS trial, t.file_hash, c.total_rmse_deg,
+    c.heading_rmse_deg, c.inclination_rmse_deg, c.status, c.reason, c.runtime_s, c.created_at, c.checksum
+    FROM cells c JOIN settings s ON s.id = c.setting JOIN trials t ON t.id = c.trial;
 CREATE TABLE IF NOT EXISTS groups (
     name TEXT PRIMARY KEY, level INTEGER NOT NULL, category TEXT NOT NULL, position INTEGER NOT NULL
 );
@@ -70,17 +79,12 @@ CREATE TABLE IF NOT EXISTS runs (
     mode TEXT NOT NULL, settings TEXT NOT NULL, trials TEXT NOT NULL, created_at REAL NOT NULL
 );
 """
+"""Result rows live in ``cells``, keyed by ids of ``settings`` and ``trials``; every query reads them through
+the ``results`` view, whose columns are :data:`COLUMNS` (and the checksum), as the table of schema 3 was."""
 
 
-# put_block's column order: the runtime (4th value column) goes before the status.
-_INSERT_BLOCK = (
-    "INSERT OR REPLACE INTO results (algorithm, variant, version, params, trial, file_hash, total_rmse_deg,"
-    " heading_rmse_deg, inclination_rmse_deg, runtime_s, status, reason, created_at, checksum)"
-    " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
-)
-_INSERT = (
-    f"INSERT OR REPLACE INTO results ({', '.join(COLUMNS)}, checksum) VALUES ({','.join('?' * (len(COLUMNS) + 1))})"
-)
+# The runtime (4th value column) goes before the status.
+_INSERT_CELLS = "INSERT OR REPLACE INTO cells VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"
 
 _CLEAN = "instr(trial, '~') = 0"
 """Rows of clean trials: a perturbed trial's name carries ``~`` (:data:`broadbench.perturb.SEP`); its
@@ -89,7 +93,20 @@ rows are robustness results (:mod:`broadbench.robustness`), never part of an alg
 
 def canonical_params(values: dict[str, float]) -> str:
     """The store key of a setting: sorted names, floats in their shortest round-trip form."""
-    return json.dumps({k: float(values[k]) for k in sorted(values)}, sort_keys=True, separators=(",", ":"))
+    items = tuple(values.items())
+    # One run asks for each setting's key in several layers (search, lookup, chunking, store writes, its
+    # run record): remembered by value. 0.0 and -0.0 are equal values with different keys: never cached.
+    return _key_of(items) if 0.0 in values.values() else _remembered_key_of(items)
+
+
+_KEY_ENCODER = json.JSONEncoder(sort_keys=True, separators=(",", ":"))
+
+
+def _key_of(items: tuple) -> str:
+    return _KEY_ENCODER.encode({k: float(v) for k, v in items})
+
+
+_remembered_key_of = functools.lru_cache(maxsize=1 << 16)(_key_of)
 
 
 @dataclass(frozen=True)
@@ -181,7 +198,7 @@ class ResultsStore:
             problems = [r[0] for r in db.execute("PRAGMA quick_check(3)").fetchall()]
             if problems != ["ok"]:
                 raise _QuickCheckFailed("; ".join(problems))
-            tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+            tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type IN ('table', 'view')")}
         except sqlite3.OperationalError as e:  # locked, unreadable, or a read-only medium opened for writing
             raise DataError(
                 f"cannot open the results store ({e})",
@@ -211,26 +228,19 @@ class ResultsStore:
                 # NORMAL in WAL mode: a committed transaction survives a killed process (not a power cut).
                 db.execute("PRAGMA synchronous = NORMAL")
                 with _transaction(db):
-                    # executescript would commit on its own; statement by statement stays inside the lock.
-                    for statement in filter(str.strip, _SCHEMA.split(";")):
-                        db.execute(statement)
-                    db.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)", (SCHEMA_VERSION,))
-                    if not _has_checksums(db):
-                        _add_checksums(db)
-                    # The new tables were created above: an older store is now this version.
-                    db.execute(
-                        f"UPDATE meta SET value = ? WHERE key = 'schema_version' AND value IN "
-                        f"({','.join('?' * len(_MIGRATES_FROM))})",
-                        (SCHEMA_VERSION, *_MIGRATES_FROM),
-                    )
-            row = db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
+                    found = _schema_version(db) if tables else None
+                    if found in _MIGRATES_FROM:
+                        _migrate(db)
+                    if not tables or found in _MIGRATES_FROM:
+                        _create_schema(db)
+                        db.execute("INSERT OR REPLACE INTO meta VALUES ('schema_version', ?)", (SCHEMA_VERSION,))
+            version = _schema_version(db)
         except sqlite3.OperationalError as e:
             raise DataError(
                 f"cannot write the results store ({e})",
                 where=where,
                 hint="give a writable --store PATH (results list/show and report only read it)",
             ) from None
-        version = row[0] if row else None
         self._checksums = _has_checksums(db)  # read only, a store older than schema 3 has none to verify
         # Read only, an older store is read as it is (its missing tables read as empty).
         if version != SCHEMA_VERSION and not (self.read_only and version in _MIGRATES_FROM):
@@ -271,27 +281,27 @@ class ResultsStore:
     def put(self, cells: Iterable[Cell]) -> int:
         """Writes cells in one transaction (all or nothing); returns how many."""
         now = time.time()
+        cells = list(cells)
+        settings = [(c.algorithm, c.variant, c.version, canonical_params(c.params)) for c in cells]
+        trials = [(c.trial, c.file_hash) for c in cells]
         rows = [
-            (
-                c.algorithm,
-                c.variant,
-                c.version,
-                canonical_params(c.params),
-                c.trial,
-                c.file_hash,
-                *map(_num, c.rmse_deg),
-                c.status,
-                c.reason,
-                _num(c.runtime_s),
-                now,
-            )
-            for c in cells
+            (*s, *t, *map(_num, c.rmse_deg), c.status, c.reason, _num(c.runtime_s), now)
+            for c, s, t in zip(cells, settings, trials, strict=True)
         ]
         if rows:
             sums = _row_checksums(list(zip(*rows, strict=True))).tolist()
+            distinct_settings, distinct_trials = list(dict.fromkeys(settings)), list(dict.fromkeys(trials))
             db = self._conn()
             with _transaction(db):
-                db.executemany(_INSERT, [(*r, c) for r, c in zip(rows, sums, strict=True)])
+                setting_id = dict(zip(distinct_settings, _setting_ids(db, distinct_settings), strict=True))
+                trial_id = dict(zip(distinct_trials, _trial_ids(db, distinct_trials), strict=True))
+                db.executemany(
+                    _INSERT_CELLS,
+                    [
+                        (setting_id[s], trial_id[t], *r[6:9], r[11], r[9], r[10], now, c)
+                        for s, t, r, c in zip(settings, trials, rows, sums, strict=True)
+                    ],
+                )
         return len(rows)
 
     def put_block(
@@ -309,57 +319,52 @@ class ResultsStore:
         """Writes settings x (trial name, file hash) cells, row-major, in one transaction: what
         :meth:`put` does for a whole chunk, without building a :class:`Cell` per cell."""
         n_s, n_t = len(settings), len(trials)
+        if not n_s * n_t:
+            return 0
         values = np.column_stack(
             [np.asarray(rmse_deg, dtype=float).reshape(-1, 3), np.asarray(runtime_s, dtype=float).reshape(-1)]
         )
         # SQLite stores a bound NaN as NULL, so non-finite values need no per-cell test in Python.
         values[~np.isfinite(values)] = np.nan
         keys = [canonical_params(s) for s in settings]
-        # Rows in primary-key order: SQLite then appends to the same B-tree pages (~25 % less work).
-        by_key = sorted(range(n_s), key=keys.__getitem__)
-        by_trial = sorted(range(n_t), key=lambda j: tuple(trials[j]))
-        si, tj = np.repeat(by_key, n_t), np.tile(by_trial, n_s)
-        cells = si * n_t + tj
+        trial_keys = [(name, file_hash) for name, file_hash in trials]
         now = time.time()
-        # Whole columns gathered by NumPy (object arrays hold the same str objects): no Python loop per row.
-        trial_columns = [[t[k] for t in trials] for k in (0, 1)]  # names, file hashes
-        params = np.array(keys, dtype=object)[si].tolist()
-        names, hashes = (np.array(column, dtype=object)[tj].tolist() for column in trial_columns)
-        statuses, reasons = (np.array(column, dtype=object)[cells].tolist() for column in (status, reason))
-        numbers = values[cells]
-        # The key and trial columns repeat per setting and per trial: their text sums are taken once each.
-        trial_sums = [_text_sums(column)[tj] for column in trial_columns]
-        sums = _row_checksums(
-            [
-                algorithm,
-                variant,
-                version,
-                _text_sums(keys)[si],
-                *trial_sums,
-                *numbers[:, :3].T,
+        db = self._conn()
+        with _transaction(db):
+            setting_ids = np.array(_setting_ids(db, [(algorithm, variant, version, k) for k in keys]))
+            trial_ids = np.array(_trial_ids(db, trial_keys))
+            # Rows in primary-key order: SQLite then appends to the same B-tree pages (~25 % less work).
+            si = np.repeat(np.argsort(setting_ids, kind="stable"), n_t)
+            tj = np.tile(np.argsort(trial_ids, kind="stable"), n_s)
+            cells = si * n_t + tj
+            statuses, reasons = (np.array(column, dtype=object)[cells].tolist() for column in (status, reason))
+            numbers = values[cells]
+            # The key and trial columns repeat per setting and per trial: their text sums are taken once each.
+            trial_sums = [_text_sums([t[k] for t in trial_keys])[tj] for k in (0, 1)]
+            sums = _row_checksums(
+                [
+                    algorithm,
+                    variant,
+                    version,
+                    _text_sums(keys)[si],
+                    *trial_sums,
+                    *numbers[:, :3].T,
+                    statuses,
+                    reasons,
+                    numbers[:, 3],
+                    now,
+                ]
+            )
+            rows = zip(
+                setting_ids[si].tolist(),
+                trial_ids[tj].tolist(),
+                *numbers.T.tolist(),
                 statuses,
                 reasons,
-                numbers[:, 3],
-                now,
-            ]
-        )
-        rows = zip(
-            itertools.repeat(algorithm),
-            itertools.repeat(variant),
-            itertools.repeat(version),
-            params,
-            names,
-            hashes,
-            *numbers.T.tolist(),
-            statuses,
-            reasons,
-            itertools.repeat(now),
-            sums.tolist(),
-        )
-        if cells.size:
-            db = self._conn()
-            with _transaction(db):
-                db.executemany(_INSERT_BLOCK, rows)
+                itertools.repeat(now),
+                sums.tolist(),
+            )
+            db.executemany(_INSERT_CELLS, rows)
         return int(cells.size)
 
     def record_dataset(
@@ -369,7 +374,8 @@ class ResultsStore:
         db = self._conn()
         with _transaction(db):
             db.executemany(
-                "INSERT OR REPLACE INTO trials VALUES (?, ?, ?, ?)",
+                "INSERT INTO trials (name, file_hash, groups, path) VALUES (?, ?, ?, ?) ON CONFLICT (name, file_hash) "
+                "DO UPDATE SET groups = excluded.groups, path = excluded.path",  # its id stays: rows refer to it
                 [(t.name, t.file_hash, json.dumps(list(t.groups)), str(t.path or "")) for t in trials],
             )
             if groups:
@@ -495,7 +501,6 @@ class ResultsStore:
             rmse[ii, jj], runtime[ii, jj] = values[:, :3], values[:, 3]
             status[ii, jj] = np.array(statuses, dtype=object)
             reasons.update(((i, j), row[8]) for i, j, row in hits if row[7] != OK)
-        reasons.update(dict.fromkeys(cells_of(status == MISSING), "not evaluated yet"))
         return GridResult(
             algorithm,
             variant,
@@ -763,6 +768,56 @@ def _check_rows(where: str, columns: Sequence, stored: Sequence, keys: Sequence[
         raise _damaged(
             where, f"{bad.size} result row(s) fail their checksum, first {algorithm}:{variant} {params} on {trial}"
         )
+
+
+def _schema_version(db: sqlite3.Connection) -> str | None:
+    row = db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
+    return row[0] if row else None
+
+
+def _create_schema(db: sqlite3.Connection) -> None:
+    # executescript would commit on its own; statement by statement stays inside the open's transaction.
+    for statement in filter(str.strip, _SCHEMA.split(";")):
+        db.execute(statement)
+
+
+def _migrate(db: sqlite3.Connection) -> None:
+    """An older store (schema 1 to 3), inside the open's transaction: rows without checksums get theirs,
+    then every row moves to the id-keyed ``cells`` (its checksum covers the same columns, read through
+    the ``results`` view) and the old tables go. Tables that schema 1 lacked are created by the caller."""
+    if not _has_checksums(db):
+        _add_checksums(db)
+    db.execute("ALTER TABLE results RENAME TO results_3")
+    db.execute("ALTER TABLE trials RENAME TO trials_3")
+    _create_schema(db)
+    db.execute("INSERT INTO trials (name, file_hash, groups, path) SELECT name, file_hash, groups, path FROM trials_3")
+    db.execute("INSERT OR IGNORE INTO trials (name, file_hash) SELECT DISTINCT trial, file_hash FROM results_3")
+    db.execute(
+        "INSERT INTO settings (algorithm, variant, version, params) "
+        "SELECT DISTINCT algorithm, variant, version, params FROM results_3"
+    )
+    db.execute(
+        "INSERT INTO cells SELECT s.id, t.id, r.total_rmse_deg, r.heading_rmse_deg, r.inclination_rmse_deg, "
+        "r.runtime_s, r.status, r.reason, r.created_at, r.checksum FROM results_3 r "
+        "JOIN settings s USING (algorithm, variant, version, params) "
+        "JOIN trials t ON t.name = r.trial AND t.file_hash = r.file_hash"
+    )
+    db.execute("DROP TABLE results_3")
+    db.execute("DROP TABLE trials_3")
+
+
+def _setting_ids(db: sqlite3.Connection, settings: Sequence[tuple[str, str, str, str]]) -> list[int]:
+    """The id of each (algorithm, variant, version, parameter key), added if new."""
+    db.executemany("INSERT OR IGNORE INTO settings (algorithm, variant, version, params) VALUES (?, ?, ?, ?)", settings)
+    find = "SELECT id FROM settings WHERE algorithm = ? AND variant = ? AND version = ? AND params = ?"
+    return [db.execute(find, s).fetchone()[0] for s in settings]
+
+
+def _trial_ids(db: sqlite3.Connection, trials: Sequence[tuple[str, str]]) -> list[int]:
+    """The id of each (trial name, file hash), added if new (without groups: :meth:`record_dataset` adds them)."""
+    db.executemany("INSERT OR IGNORE INTO trials (name, file_hash) VALUES (?, ?)", trials)
+    find = "SELECT id FROM trials WHERE name = ? AND file_hash = ?"
+    return [db.execute(find, t).fetchone()[0] for t in trials]
 
 
 def _has_checksums(db: sqlite3.Connection) -> bool:
