@@ -47,6 +47,10 @@ def settings_for(name: str, n: int) -> list[dict]:
     return [{"Kp": kp, "Ki": ki} for kp, ki in zip(np.linspace(0.02, 2.0, n), np.linspace(0.0, 0.004, n), strict=True)]
 
 
+SECTION_B_PAIRS = 5
+"""Kernel-alone and end-to-end runs of section (b), taken in turn."""
+
+
 def timed(fn) -> tuple[float, float]:
     """(wall s, process CPU s) of one call."""
     w, c = time.perf_counter(), time.process_time()
@@ -195,9 +199,10 @@ def _run_search(cmd: list[str], store: Path | None = None) -> tuple[bool, float,
 def search_overhead(data_dir: str, quick: bool) -> list[dict]:
     """(b) the paper's grids end to end through ``broadbench search`` (CLI start-up, trial loading,
     store writes, summary) against the fused kernel alone on the same trials, both in this run,
-    interleaved, best of three each. The overhead column is end to end over kernel-only, in wall time and in process CPU
-    time (the CPU ratio holds on a loaded machine, the wall ratio does not). The warm row runs the
-    search again on a store that holds every cell: start-up, trial loading, lookup and summary only."""
+    interleaved, best of :data:`SECTION_B_PAIRS` each. The overhead column is end to end over
+    kernel-only, in wall time and in process CPU time (the CPU ratio holds on a loaded machine, the wall
+    ratio does not). The warm row runs the search again on a store that holds every cell: start-up,
+    trial loading, lookup and summary only."""
     exe = shutil.which("broadbench") or str(Path(sys.executable).parent / "broadbench")
     if not Path(exe).exists():
         return []
@@ -207,10 +212,10 @@ def search_overhead(data_dir: str, quick: bool) -> list[dict]:
         kernel = madgwick_grid if name == "madgwick" else mahony_grid
         settings = expand_grid(GRIDS[name])
         kernel(trials, "xio", settings[:64])  # trials prepared once, as the search's chunks reuse them
-        # Interleaved, kernel then search three times: a host whose speed drifts during the section
-        # slows both sides alike instead of whichever ran last.
+        # Kernel and search in turn: a host whose speed drifts during the section slows both sides
+        # alike instead of whichever ran last.
         kernels, runs = [], []
-        for _ in range(3):
+        for _ in range(SECTION_B_PAIRS):
             kernels.append(timed(functools.partial(kernel, trials, "xio", settings)))
             runs.append(_search_cli(exe, name, data_dir))
         wall_k, cpu_k = min(kernels)
@@ -220,7 +225,8 @@ def search_overhead(data_dir: str, quick: bool) -> list[dict]:
             {
                 "item": "(b) paper grid, end to end",
                 "what": f"broadbench search {name} --variant xio",
-                "mode": "fresh store, CLI start-up (bytecode cached), trial loading, store writes, summary; best of 3",
+                "mode": "fresh store, CLI start-up (bytecode cached), trial loading, store writes, summary; "
+                f"best of {SECTION_B_PAIRS}, interleaved with the kernel's",
                 "value": wall_e if ok else float("nan"),
                 "unit": "s wall",
                 "ratio": f"kernel alone {wall_k:.2f} s wall, {cpu_k:.2f} s CPU; end to end {cpu_e:.2f} s CPU"
