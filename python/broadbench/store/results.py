@@ -231,8 +231,9 @@ class ResultsStore:
                     found = _schema_version(db) if tables else None
                     if found in _MIGRATES_FROM:
                         _migrate(db)
-                    if not tables or found in _MIGRATES_FROM:
+                    elif not tables:
                         _create_schema(db)
+                    if not tables or found in _MIGRATES_FROM:
                         db.execute("INSERT OR REPLACE INTO meta VALUES ('schema_version', ?)", (SCHEMA_VERSION,))
             version = _schema_version(db)
         except sqlite3.OperationalError as e:
@@ -782,9 +783,10 @@ def _create_schema(db: sqlite3.Connection) -> None:
 
 
 def _migrate(db: sqlite3.Connection) -> None:
-    """An older store (schema 1 to 3), inside the open's transaction: rows without checksums get theirs,
-    then every row moves to the id-keyed ``cells`` (its checksum covers the same columns, read through
-    the ``results`` view) and the old tables go. Tables that schema 1 lacked are created by the caller."""
+    """An older store (schema 1 to 3) made this version's, inside the open's transaction: rows without
+    checksums get theirs, this version's tables are created (schema 1 lacked some), every row moves to
+    the id-keyed ``cells`` (its checksum covers the same columns, read through the ``results`` view) and
+    the old tables go."""
     if not _has_checksums(db):
         _add_checksums(db)
     db.execute("ALTER TABLE results RENAME TO results_3")
