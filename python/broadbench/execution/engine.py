@@ -57,11 +57,11 @@ def _chunks(
     longest trials first, so that a pool's last chunks of a setting are short ones (an optimiser step is
     one setting: its workers finish nearly together)."""
     module = getattr(algo.estimator, "__module__", "") or ""
-    by_trials: dict[tuple[int, ...], list[int]] = {}
-    for i in range(len(settings)):
-        cols = tuple(np.flatnonzero(missing[i]).tolist())
-        if cols:
-            by_trials.setdefault(cols, []).append(i)
+    by_pattern: dict[bytes, list[int]] = {}
+    for i, row in enumerate(missing):  # a row's bytes name the trials it misses, without listing them per row
+        by_pattern.setdefault(row.tobytes(), []).append(i)
+    by_trials = {tuple(np.flatnonzero(missing[rows[0]]).tolist()): rows for rows in by_pattern.values()}
+    by_trials.pop((), None)  # settings with every cell stored
     out = []
     for cols, rows in by_trials.items():
         if fused:
