@@ -4,6 +4,7 @@ and a version string that results are keyed on."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Literal
@@ -37,7 +38,7 @@ class Param:
     def check(self, value: float) -> float:
         value = float(value)
         lo, hi = self.bounds
-        if not (np.isfinite(value) and lo <= value <= hi):
+        if not (math.isfinite(value) and lo <= value <= hi):
             raise SelectionError(f"parameter {self.name}={value} is outside [{lo}, {hi}]")
         return value
 
