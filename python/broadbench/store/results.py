@@ -228,12 +228,11 @@ class ResultsStore:
                 # NORMAL in WAL mode: a committed transaction survives a killed process (not a power cut).
                 db.execute("PRAGMA synchronous = NORMAL")
                 with _transaction(db):
-                    found = _schema_version(db) if tables else None
-                    if found in _MIGRATES_FROM:
-                        _migrate(db)
-                    elif not tables:
-                        _create_schema(db)
-                    if not tables or found in _MIGRATES_FROM:
+                    if not tables or _schema_version(db) in _MIGRATES_FROM:
+                        if tables:
+                            _migrate(db)
+                        else:
+                            _create_schema(db)
                         db.execute("INSERT OR REPLACE INTO meta VALUES ('schema_version', ?)", (SCHEMA_VERSION,))
             version = _schema_version(db)
         except sqlite3.OperationalError as e:
@@ -330,40 +329,38 @@ class ResultsStore:
         keys = [canonical_params(s) for s in settings]
         trial_keys = [(name, file_hash) for name, file_hash in trials]
         now = time.time()
+        # Row-major checksums, computed before the write lock is taken: the key and trial columns repeat per
+        # setting and per trial, so their text sums are taken once each.
+        si, tj = np.repeat(np.arange(n_s), n_t), np.tile(np.arange(n_t), n_s)
+        sums = _row_checksums(
+            [
+                algorithm,
+                variant,
+                version,
+                _text_sums(keys)[si],
+                *(_text_sums([t[k] for t in trial_keys])[tj] for k in (0, 1)),
+                *values[:, :3].T,
+                status,
+                reason,
+                values[:, 3],
+                now,
+            ]
+        )
         db = self._conn()
         with _transaction(db):
             setting_ids = np.array(_setting_ids(db, [(algorithm, variant, version, k) for k in keys]))
             trial_ids = np.array(_trial_ids(db, trial_keys))
             # Rows in primary-key order: SQLite then appends to the same B-tree pages (~25 % less work).
-            si = np.repeat(np.argsort(setting_ids, kind="stable"), n_t)
-            tj = np.tile(np.argsort(trial_ids, kind="stable"), n_s)
-            cells = si * n_t + tj
-            statuses, reasons = (np.array(column, dtype=object)[cells].tolist() for column in (status, reason))
-            numbers = values[cells]
-            # The key and trial columns repeat per setting and per trial: their text sums are taken once each.
-            trial_sums = [_text_sums([t[k] for t in trial_keys])[tj] for k in (0, 1)]
-            sums = _row_checksums(
-                [
-                    algorithm,
-                    variant,
-                    version,
-                    _text_sums(keys)[si],
-                    *trial_sums,
-                    *numbers[:, :3].T,
-                    statuses,
-                    reasons,
-                    numbers[:, 3],
-                    now,
-                ]
-            )
+            by_setting = np.repeat(np.argsort(setting_ids, kind="stable"), n_t)
+            by_trial = np.tile(np.argsort(trial_ids, kind="stable"), n_s)
+            cells = by_setting * n_t + by_trial
             rows = zip(
-                setting_ids[si].tolist(),
-                trial_ids[tj].tolist(),
-                *numbers.T.tolist(),
-                statuses,
-                reasons,
+                setting_ids[by_setting].tolist(),
+                trial_ids[by_trial].tolist(),
+                *values[cells].T.tolist(),
+                *(np.array(column, dtype=object)[cells].tolist() for column in (status, reason)),
                 itertools.repeat(now),
-                sums.tolist(),
+                sums[cells].tolist(),
             )
             db.executemany(_INSERT_CELLS, rows)
         return int(cells.size)
