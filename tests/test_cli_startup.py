@@ -42,6 +42,16 @@ def test_a_verbs_help_imports_no_heavy_library():
     assert _imported_after(["search", "--help"]).isdisjoint(HEAVY)
 
 
+def test_a_search_imports_its_reader_and_no_other_heavy_library(tmp_path):
+    # The search's own path: the trials' HDF5 reader, the Rust core, NumPy. pydantic would come with a
+    # typer that coerces parameters through it (~0.1 s of every command's start-up, see pyproject.toml).
+    data = Path(__file__).parent / "data" / "broad"
+    argv = ["search", "madgwick", "--variant", "xio", "--data", str(data), "--store", str(tmp_path / "s.sqlite")]
+    modules = _imported_after(argv)
+    assert {"h5py", "numpy"} <= modules
+    assert modules.isdisjoint(set(HEAVY) - {"h5py"} | {"pydantic"})
+
+
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="counts threads in Linux's /proc/self/task")
 def test_the_command_line_starts_no_blas_threads_unless_asked():
     # NumPy's and SciPy's OpenBLAS would each start a thread per core that spins and waits (~0.1 s of CPU

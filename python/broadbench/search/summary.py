@@ -192,7 +192,7 @@ def _cross_validated(values: np.ndarray, ok: np.ndarray, folds: list[list[int]])
     """Mean over held-out trials of their RMSE at the setting tuned on the other trials."""
     scores, n_failed = [], 0
     for held in folds:
-        rest = np.setdiff1d(np.arange(values.shape[1]), held)
+        rest = np.delete(np.arange(values.shape[1]), held)
         s, _, _ = best_common(values[:, rest], ok[:, rest])
         for t in held:
             if s is not None and ok[s, t]:
