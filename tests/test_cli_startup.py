@@ -43,12 +43,13 @@ def test_a_verbs_help_imports_no_heavy_library():
 
 
 def test_a_search_imports_its_reader_and_no_other_heavy_library(tmp_path):
-    # The search's own path: the trials' HDF5 reader, the Rust core, NumPy. pydantic would come with a
-    # typer that coerces parameters through it (~0.1 s of every command's start-up, see pyproject.toml).
+    # The search's own path: the Rust core, NumPy, and the HDF5 reader when a trial is not in the decoded-trial
+    # cache. pydantic would come with a typer that coerces parameters through it (~0.1 s of every command's
+    # start-up, see pyproject.toml).
     data = Path(__file__).parent / "data" / "broad"
     argv = ["search", "madgwick", "--variant", "xio", "--data", str(data), "--store", str(tmp_path / "s.sqlite")]
     modules = _imported_after(argv)
-    assert {"h5py", "numpy"} <= modules
+    assert "numpy" in modules and "sqlite3" in modules  # the search ran
     assert modules.isdisjoint(set(HEAVY) - {"h5py"} | {"pydantic"})
 
 
