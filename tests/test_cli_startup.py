@@ -18,14 +18,16 @@ from broadbench.cli.main import VERBS, app
 HEAVY = ("numba", "llvmlite", "scipy", "matplotlib", "dask", "distributed", "h5py", "pandas")
 
 
-def _imported_after(argv: list[str]) -> set[str]:
-    """Top-level packages in sys.modules after ``broadbench ARGV`` ran in a new process."""
+def _imported_after(argv: list[str], *, top_level: bool = True) -> set[str]:
+    """Packages (or, with ``top_level=False``, modules) in sys.modules after ``broadbench ARGV`` ran in a
+    new process."""
+    name = "m.split('.')[0]" if top_level else "m"
     code = (
         "import contextlib, io, sys\n"
         "from broadbench.cli.main import run\n"
         "with contextlib.redirect_stdout(io.StringIO()):\n"
         f"    run({argv!r})\n"
-        "print(' '.join(sorted({m.split('.')[0] for m in sys.modules})))\n"
+        f"print(' '.join(sorted({{{name} for m in sys.modules}})))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     return set(out.split())
@@ -48,9 +50,13 @@ def test_a_search_imports_its_reader_and_no_other_heavy_library(tmp_path):
     # start-up, see pyproject.toml).
     data = Path(__file__).parent / "data" / "broad"
     argv = ["search", "madgwick", "--variant", "xio", "--data", str(data), "--store", str(tmp_path / "s.sqlite")]
-    modules = _imported_after(argv)
+    modules = _imported_after(argv, top_level=False)
     assert "numpy" in modules and "sqlite3" in modules  # the search ran
-    assert modules.isdisjoint(set(HEAVY) - {"h5py"} | {"pydantic"})
+    assert {m.split(".")[0] for m in modules}.isdisjoint(set(HEAVY) - {"h5py"} | {"pydantic"})
+    # A built-in algorithm needs no adapter of another package, nor the installed packages' metadata
+    # their versions are read from (~15 ms).
+    assert "importlib.metadata" not in modules
+    assert not any(m.startswith("broadbench.algorithms.adapters") for m in modules)
 
 
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="counts threads in Linux's /proc/self/task")

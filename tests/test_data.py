@@ -6,6 +6,8 @@ import shutil
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from broadbench.data import Dataset, load_trial, resolve_data_dir
 from broadbench.data.location import ENV_VAR, user_data_dir
@@ -175,3 +177,21 @@ def test_decoded_trial_cache(tmp_path, data_dir, monkeypatch):
     assert load_trial(src).n_samples == 50
     monkeypatch.setenv(cache.ENV_VAR, "off")
     assert cache.load(src) is None
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.booleans(), st.sampled_from([0.5, np.nan, np.inf, -np.inf]), st.integers(0, 3))))
+def test_a_trials_scored_samples_are_its_motion_samples_with_a_finite_reference(rows):
+    # Each row: movement, the value put into one quaternion component (the others stay finite).
+    from broadbench.data import Trial
+
+    n = len(rows)
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+    for i, (_, value, column) in enumerate(rows):
+        q[i, column] = value
+    movement = np.array([m for m, _, _ in rows], dtype=bool)
+    zeros = np.zeros((n, 3))
+    trial = Trial("t", 100.0, zeros, zeros, zeros, q, zeros, movement)
+    expected = sum(1 for i in range(n) if movement[i] and all(np.isfinite(q[i])))
+    assert trial.n_scored == expected
+    assert (trial.unscored_reason() is None) == (expected > 0)

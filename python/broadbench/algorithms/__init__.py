@@ -8,10 +8,10 @@ from broadbench.algorithms.plugins import algorithm
 from broadbench.algorithms.registry import algorithm_names, catalog, get, register
 from broadbench.algorithms.spec import Algorithm, Param
 
-# Importing registers the built-in algorithms, in the order `broadbench algorithms` lists them.
+# Importing registers the built-in algorithms; the adapters of other packages register on the first
+# name the registry does not hold (see registry._ensure_entry_points).
 # isort: off
 from broadbench.algorithms import baselines as _baselines  # noqa: F401  (registration side effect)
-from broadbench.algorithms import adapters as _adapters  # noqa: F401  (registration side effect)
 from broadbench.algorithms import kalman as _kalman  # noqa: F401  (registration side effect)
 from broadbench.algorithms import fusion as _fusion  # noqa: F401  (registration side effect)
 from broadbench.algorithms import complementary as _complementary  # noqa: F401  (registration side effect)

@@ -20,7 +20,6 @@ from __future__ import annotations
 import numpy as np
 
 from broadbench import _core
-from broadbench.algorithms.adapters._common import require
 from broadbench.algorithms.complementary import grid_trials, imu_arrays
 from broadbench.algorithms.kalman import settings_array
 from broadbench.algorithms.registry import register
@@ -83,6 +82,8 @@ def imufusion_settings(imufusion, rate: float, params: dict):
 
 def imufusion_reference(trial, variant: str, params: dict) -> np.ndarray:
     """The same filter through ``imufusion`` (its C code called once per sample), (N, 4) sensor-to-ENU."""
+    from broadbench.algorithms.adapters._common import require  # the adapters register on import
+
     imufusion = require("imufusion", "imufusion")
     ahrs = imufusion.Ahrs()
     ahrs.set_settings(imufusion_settings(imufusion, trial.rate, params))

@@ -25,9 +25,13 @@ def register(algorithm: Algorithm) -> Algorithm:
 
 
 def _ensure_entry_points() -> None:
+    """Registers what is not imported with the package: the adapters of other packages (their version
+    strings read installed package metadata, whose import alone is ~15 ms of every command's start-up),
+    then the entry-point plugins, which may replace any of them."""
     global _entry_points_loaded
     if not _entry_points_loaded:
         _entry_points_loaded = True
+        from broadbench.algorithms import adapters  # noqa: F401  (registration side effect)
         from broadbench.algorithms.plugins import load_entry_points
 
         _BROKEN.update(load_entry_points(register))

@@ -53,7 +53,10 @@ class Trial:
     def n_scored(self) -> int:
         """Samples an error metric counts: in motion and with ground truth (counted once: every grid cell
         asks, and a trial's arrays do not change)."""
-        return int(np.count_nonzero(self.movement & np.isfinite(self.opt_quat).all(axis=1)))
+        # Column by column: ``.all(axis=1)`` over 4 columns is a slow reduction, ~3x this on a trial, and
+        # a search asks every trial once, after its first chunk, while the kernel waits.
+        finite = np.isfinite(self.opt_quat)
+        return int(np.count_nonzero(self.movement & finite[:, 0] & finite[:, 1] & finite[:, 2] & finite[:, 3]))
 
     def unscored_reason(self) -> str | None:
         """Why no error can be computed on this trial, or None when it can."""
