@@ -17,6 +17,7 @@ import os
 import platform
 import resource
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -196,13 +197,21 @@ def _run_search(cmd: list[str], store: Path | None = None) -> tuple[bool, float,
     return proc.returncode == 0, wall, cpu, proc.stderr.strip()[-80:]
 
 
+def _median_range(ratios: list[float]) -> str:
+    """``+12% (+9%…+15%)``: the median of ``ratios`` (sorted, each a ratio minus 1) and their range."""
+    median = statistics.median(ratios)
+    return f"{median:+.0%} ({ratios[0]:+.0%}…{ratios[-1]:+.0%})"
+
+
 def search_overhead(data_dir: str, quick: bool) -> list[dict]:
     """(b) the paper's grids end to end through ``broadbench search`` (CLI start-up, trial loading,
-    store writes, summary) against the fused kernel alone on the same trials, both in this run,
-    interleaved, best of :data:`SECTION_B_PAIRS` each. The overhead column is end to end over
-    kernel-only, in wall time and in process CPU time (the CPU ratio holds on a loaded machine, the wall
-    ratio does not). The warm row runs the search again on a store that holds every cell: start-up,
-    trial loading, lookup and summary only."""
+    store writes, summary) against the fused kernel alone on the same trials, both in this run, taken in
+    turn :data:`SECTION_B_PAIRS` times. The value is the best end-to-end run; the overhead column is end
+    to end over kernel-only, in wall time and in process CPU time, the median over the pairs of each
+    pair's ratio with its range: the host's speed drifts by tens of percent within a minute, and a
+    kernel run and the search run right after it see the same phase, where the best of each side may
+    come from different phases. The warm row runs the search again on a store that holds every cell:
+    start-up, trial loading, lookup and summary only."""
     exe = shutil.which("broadbench") or str(Path(sys.executable).parent / "broadbench")
     if not Path(exe).exists():
         return []
@@ -218,21 +227,24 @@ def search_overhead(data_dir: str, quick: bool) -> list[dict]:
         for _ in range(SECTION_B_PAIRS):
             kernels.append(timed(functools.partial(kernel, trials, "xio", settings)))
             runs.append(_search_cli(exe, name, data_dir))
-        wall_k, cpu_k = min(kernels)
+        wall_k, cpu_k = min(k[0] for k in kernels), min(k[1] for k in kernels)
         ok = all(r[0] for r in runs)
         wall_e, cpu_e = min(r[1] for r in runs), min(r[2] for r in runs)
+        walls = sorted(r[1] / k[0] - 1 for k, r in zip(kernels, runs, strict=True))
+        cpus = sorted(r[2] / k[1] - 1 for k, r in zip(kernels, runs, strict=True))
         rows.append(
             {
                 "item": "(b) paper grid, end to end",
                 "what": f"broadbench search {name} --variant xio",
                 "mode": "fresh store, CLI start-up (bytecode cached), trial loading, store writes, summary; "
-                f"best of {SECTION_B_PAIRS}, interleaved with the kernel's",
+                f"best of {SECTION_B_PAIRS}, each right after a kernel-alone run; overhead: median (range) of "
+                "the pairs' ratios",
                 "value": wall_e if ok else float("nan"),
                 "unit": "s wall",
                 "ratio": f"kernel alone {wall_k:.2f} s wall, {cpu_k:.2f} s CPU; end to end {cpu_e:.2f} s CPU"
                 if ok
                 else f"failed: {runs[-1][3]}",
-                "overhead": f"+{wall_e / wall_k - 1:.0%} wall, +{cpu_e / cpu_k - 1:.0%} CPU" if ok else "",
+                "overhead": f"{_median_range(walls)} wall, {_median_range(cpus)} CPU" if ok else "",
             }
         )
         if name != "madgwick":
