@@ -44,7 +44,7 @@ def test_a_verbs_help_imports_no_heavy_library():
     assert _imported_after(["search", "--help"]).isdisjoint(HEAVY)
 
 
-def test_a_search_imports_its_reader_and_no_other_heavy_library(tmp_path):
+def test_a_search_of_a_built_in_algorithm_imports_no_adapter_and_no_other_heavy_library(tmp_path):
     # The search's own path: the Rust core, NumPy, and the HDF5 reader when a trial is not in the decoded-trial
     # cache. pydantic would come with a typer that coerces parameters through it (~0.1 s of every command's
     # start-up, see pyproject.toml).

@@ -185,7 +185,7 @@ def test_entry_points_load_and_broken_ones_are_reported(plugin_dir, monkeypatch,
         importlib.metadata.EntryPoint("ep-broken", "ep_missing_module:estimate", "broadbench.algorithms"),
     ]
     monkeypatch.setattr(importlib.metadata, "entry_points", lambda group=None: [e for e in eps if e.group == group])
-    monkeypatch.setattr(registry, "_entry_points_loaded", False)
+    monkeypatch.setattr(registry, "_rest_registered", False)
     monkeypatch.setattr(registry, "_BROKEN", {})
     assert "ep-triad" in registry.algorithm_names()
     assert get("ep-triad").estimate(small02).shape == (small02.n_samples, 4)
@@ -194,6 +194,19 @@ def test_entry_points_load_and_broken_ones_are_reported(plugin_dir, monkeypatch,
     assert "ep-broken" in cat.to_json()["broken_plugins"]
     with pytest.raises(SelectionError, match="plugin algorithm 'ep-broken' failed to load"):
         get("ep-broken")
+
+
+def test_a_name_registered_after_import_keeps_its_algorithm_when_the_adapters_register_later():
+    # The adapters of other packages register on the registry's first miss, not at import; an algorithm the
+    # user registered under one of their names in between still wins, as when they registered first.
+    code = (
+        "from broadbench.algorithms import Algorithm, algorithm_names, get, register\n"
+        "register(Algorithm('vqf', 'mine', lambda trial, variant, params: None))\n"
+        "assert 'ahrs-madgwick' in algorithm_names()\n"  # the adapters are registered now
+        "print(get('vqf').description)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "mine"
 
 
 def readme_example() -> tuple[str, str]:

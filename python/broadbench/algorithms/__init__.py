@@ -9,7 +9,7 @@ from broadbench.algorithms.registry import algorithm_names, catalog, get, regist
 from broadbench.algorithms.spec import Algorithm, Param
 
 # Importing registers the built-in algorithms; the adapters of other packages register on the first
-# name the registry does not hold (see registry._ensure_entry_points).
+# name the registry does not hold (see registry._ensure_registered).
 # isort: off
 from broadbench.algorithms import baselines as _baselines  # noqa: F401  (registration side effect)
 from broadbench.algorithms import kalman as _kalman  # noqa: F401  (registration side effect)

@@ -16,7 +16,7 @@ from broadbench.errors import SelectionError
 _REGISTRY: dict[str, Algorithm] = {}
 # Entry points that failed to load: name -> one-line reason, shown by `broadbench algorithms`.
 _BROKEN: dict[str, str] = {}
-_entry_points_loaded = False
+_rest_registered = False
 
 
 def register(algorithm: Algorithm) -> Algorithm:
@@ -24,15 +24,18 @@ def register(algorithm: Algorithm) -> Algorithm:
     return algorithm
 
 
-def _ensure_entry_points() -> None:
+def _ensure_registered() -> None:
     """Registers what is not imported with the package: the adapters of other packages (their version
     strings read installed package metadata, whose import alone is ~15 ms of every command's start-up),
     then the entry-point plugins, which may replace any of them."""
-    global _entry_points_loaded
-    if not _entry_points_loaded:
-        _entry_points_loaded = True
+    global _rest_registered
+    if not _rest_registered:
+        _rest_registered = True
+        earlier = dict(_REGISTRY)
         from broadbench.algorithms import adapters  # noqa: F401  (registration side effect)
         from broadbench.algorithms.plugins import load_entry_points
+
+        _REGISTRY.update(earlier)  # a name registered since the package's import keeps its algorithm, as before
 
         _BROKEN.update(load_entry_points(register))
 
@@ -55,7 +58,7 @@ def get(name: str, *, load: bool = True) -> Algorithm:
         from broadbench.algorithms.plugins import resolve_reference
 
         return resolve_reference(name, register)
-    _ensure_entry_points()
+    _ensure_registered()
     try:
         return _REGISTRY[name]
     except KeyError:
@@ -70,7 +73,7 @@ def get(name: str, *, load: bool = True) -> Algorithm:
 
 
 def algorithm_names() -> list[str]:
-    _ensure_entry_points()
+    _ensure_registered()
     return sorted(_REGISTRY)
 
 
@@ -87,6 +90,6 @@ class Catalog:
 
 def catalog(names: list[str] | None = None) -> Catalog:
     """The registered algorithms (or the named ones, plugins by reference included)."""
-    _ensure_entry_points()
+    _ensure_registered()
     algorithms = [get(n) for n in names] if names else [_REGISTRY[n] for n in sorted(_REGISTRY)]
     return Catalog(algorithms, {} if names else dict(_BROKEN))
