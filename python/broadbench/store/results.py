@@ -284,25 +284,23 @@ class ResultsStore:
         cells = list(cells)
         settings = [(c.algorithm, c.variant, c.version, canonical_params(c.params)) for c in cells]
         trials = [(c.trial, c.file_hash) for c in cells]
-        rows = [
-            (*s, *t, *map(_num, c.rmse_deg), c.status, c.reason, _num(c.runtime_s), now)
-            for c, s, t in zip(cells, settings, trials, strict=True)
-        ]
-        if rows:
+        values = [(*map(_num, c.rmse_deg), c.status, c.reason, _num(c.runtime_s)) for c in cells]  # COLUMNS order
+        if values:
+            rows = [(*s, *t, *v, now) for s, t, v in zip(settings, trials, values, strict=True)]
             sums = _row_checksums(list(zip(*rows, strict=True))).tolist()
             distinct_settings, distinct_trials = list(dict.fromkeys(settings)), list(dict.fromkeys(trials))
             db = self._conn()
             with _transaction(db):
-                setting_id = dict(zip(distinct_settings, _setting_ids(db, distinct_settings), strict=True))
-                trial_id = dict(zip(distinct_trials, _trial_ids(db, distinct_trials), strict=True))
+                setting_id = dict(zip(distinct_settings, _ids(db, "settings", distinct_settings), strict=True))
+                trial_id = dict(zip(distinct_trials, _ids(db, "trials", distinct_trials), strict=True))
                 db.executemany(
-                    _INSERT_CELLS,
+                    _INSERT_CELLS,  # the runtime before the status
                     [
-                        (setting_id[s], trial_id[t], *r[6:9], r[11], r[9], r[10], now, c)
-                        for s, t, r, c in zip(settings, trials, rows, sums, strict=True)
+                        (setting_id[s], trial_id[t], *v[:3], v[5], v[3], v[4], now, c)
+                        for s, t, v, c in zip(settings, trials, values, sums, strict=True)
                     ],
                 )
-        return len(rows)
+        return len(values)
 
     def put_block(
         self,
@@ -348,8 +346,8 @@ class ResultsStore:
         )
         db = self._conn()
         with _transaction(db):
-            setting_ids = np.array(_setting_ids(db, [(algorithm, variant, version, k) for k in keys]))
-            trial_ids = np.array(_trial_ids(db, trial_keys))
+            setting_ids = np.array(_ids(db, "settings", [(algorithm, variant, version, k) for k in keys]))
+            trial_ids = np.array(_ids(db, "trials", trial_keys))
             # Rows in primary-key order: SQLite then appends to the same B-tree pages (~25 % less work).
             by_setting = np.repeat(np.argsort(setting_ids, kind="stable"), n_t)
             by_trial = np.tile(np.argsort(trial_ids, kind="stable"), n_s)
@@ -806,18 +804,16 @@ def _migrate(db: sqlite3.Connection) -> None:
     db.execute("DROP TABLE trials_3")
 
 
-def _setting_ids(db: sqlite3.Connection, settings: Sequence[tuple[str, str, str, str]]) -> list[int]:
-    """The id of each (algorithm, variant, version, parameter key), added if new."""
-    db.executemany("INSERT OR IGNORE INTO settings (algorithm, variant, version, params) VALUES (?, ?, ?, ?)", settings)
-    find = "SELECT id FROM settings WHERE algorithm = ? AND variant = ? AND version = ? AND params = ?"
-    return [db.execute(find, s).fetchone()[0] for s in settings]
+_ID_KEYS = {"settings": ("algorithm", "variant", "version", "params"), "trials": ("name", "file_hash")}
+"""The unique key of each id table (a trial row added here has no groups yet: :meth:`record_dataset` adds them)."""
 
 
-def _trial_ids(db: sqlite3.Connection, trials: Sequence[tuple[str, str]]) -> list[int]:
-    """The id of each (trial name, file hash), added if new (without groups: :meth:`record_dataset` adds them)."""
-    db.executemany("INSERT OR IGNORE INTO trials (name, file_hash) VALUES (?, ?)", trials)
-    find = "SELECT id FROM trials WHERE name = ? AND file_hash = ?"
-    return [db.execute(find, t).fetchone()[0] for t in trials]
+def _ids(db: sqlite3.Connection, table: str, keys: Sequence[tuple[str, ...]]) -> list[int]:
+    """The id of each key of ``table`` (``settings`` or ``trials``), added if new."""
+    names = _ID_KEYS[table]
+    db.executemany(f"INSERT OR IGNORE INTO {table} ({', '.join(names)}) VALUES ({', '.join('?' * len(names))})", keys)
+    find = f"SELECT id FROM {table} WHERE {' AND '.join(f'{n} = ?' for n in names)}"
+    return [db.execute(find, k).fetchone()[0] for k in keys]
 
 
 def _has_checksums(db: sqlite3.Connection) -> bool:
